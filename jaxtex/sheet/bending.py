@@ -9,23 +9,32 @@ midpoints; the patch form is that of the EBST shell element, Flores & Onate, CMA
 
 1. Positions are P1 (nodes). The stencil of triangle T is its vertices q0, q1, q2 and the
    vertices o0, o1, o2 of the neighbours across the edges opposite q0, q1, q2.
-2. Heights of the opposite vertices above the deformed plane of T,
-   ``w_j = n_T . (o_j - q0)`` (``n_T`` the unit face normal): rotation invariant, zero for
-   a flat sheet.
-3. A quadratic ``w(xi) = a + b.xi + 1/2 xi.H.xi`` in the flat *reference* coordinates xi
-   of the patch (reference = material coordinates: Lagrangian curvature; the membrane keeps
-   the deformation near-isometric) interpolates w = 0 at q0, q1, q2 and w_j at o_j.
-   Its constant Hessian H is the curvature-change tensor of T; it fixes the slopes of the
-   deformed surface normal to each edge at the edge midpoints (the Morley / CR degrees of
-   freedom). H is linear in w: ``[H11, H22, H12] = M_T w`` with a 3x3 matrix M_T per
-   triangle precomputed on the host from the reference geometry.
+2. A quadratic ``x(xi) = a + B xi + 1/2 xi.H.xi`` (each coordinate of the position) in
+   the flat *reference* coordinates xi of the patch interpolates the six stencil nodes
+   (reference = material coordinates: Lagrangian curvature). Its constant second
+   derivatives ``H = [x_,11, x_,22, x_,12]`` (three 3-vectors) are linear in the
+   positions: ``H = G_T x_patch`` with a (3, 6) matrix G_T per triangle, precomputed on the
+   host (``G_T = M_T [-L_T | I]``: L_T the barycentric coordinates of o_j in T, M_T the
+   inverse of the scaled quadratic interpolation). H vanishes for every affine map; it
+   fixes the slopes normal to each edge at the edge midpoints (the Morley / CR degrees of
+   freedom).
+3. For an isometric deformation of the flat sheet ``x_,ij = b_ij n`` (the Christoffel
+   symbols vanish), so ``|k|_D^2`` of the vector-valued ``k = [K11, K22, 2 K12]`` (``K = R^T
+   H R`` in material axes, per coordinate) is the anisotropic curvature energy density
+   exactly. The energy ``sum_T area_T * 1/2 sum_c k_c . D k_c`` is therefore *quadratic in
+   the positions*, as in Wardetzky et al. and Bergou et al., "A quadratic bending model for
+   inextensible surfaces" (SGP 2006): its Hessian ``K kron I3`` is constant and positive
+   semi-definite, which is what makes the Newton solver cheap and robust in folding. The
+   price, stated: in-plane strain gradients also store ``D |grad F|^2 / 2``, which is
+   ``D / (A l^2)`` ~ 1e-6 of the membrane energy at the strain-gradient length l of a
+   drape (10 mm) and sample A's stiffness.
+   :func:`curvature` gives the normal component (the curvature-change tensor) for output.
 4. Across a boundary edge (no neighbour) the missing opposite vertex is replaced by a nearby
    node (chosen on the host for the best-conditioned interpolation): the quadratic patch is
    exact for quadratic surfaces whichever six unisolvent nodes carry it, so boundary
    triangles are as accurate as interior ones and the free-edge (moment-free) condition is
    left to the energy minimisation.
-5. Energy ``sum_T area_T * 1/2 k . D k``, ``k = [K11, K22, 2 K12]``, ``K = R^T H R`` in
-   material axes, D (3,3) Voigt in N*m.
+5. D (3,3) is Voigt in N*m, in material axes (warp at the cut angle).
 
 Why not the mid-edge-average normal (the normalised mean of the two face normals as the CR
 normal): on union-jack meshes it is inconsistent; a cylinder's energy came out 27-70 % high
@@ -37,8 +46,6 @@ from __future__ import annotations
 
 import jax.numpy as jnp
 import numpy as np
-
-from jaxtex.sheet.membrane import to_voigt
 
 
 def _rows(xi):
@@ -114,28 +121,51 @@ def patch_stencil(X: np.ndarray, tris: np.ndarray, tri_opp: np.ndarray):
     Qs, s = _scaled_q(P, X[conn[:, 3:]], h)
     Qi = np.linalg.inv(Qs) * s[:, :, None]
     M = Qi[:, 3:, 3:]
-    return conn, M
+    # barycentric coordinates L (t,3,3) of the opposite nodes in the reference triangle:
+    # the affine interpolant of the vertices at o_j is sum_i L[j, i] q_i
+    Dm = np.stack([P[:, 1] - P[:, 0], P[:, 2] - P[:, 0]], axis=2)
+    beta = np.linalg.solve(Dm[:, None], (X[conn[:, 3:]] - P[:, :1])[..., None])[..., 0]
+    L = np.concatenate([1.0 - beta.sum(-1, keepdims=True), beta], axis=-1)
+    G = np.concatenate([-M @ L, M], axis=2)
+    return conn, G
 
 
-def _unit(v):
-    return v / jnp.sqrt(jnp.sum(v * v))
+def hessian_vectors(xl, G):
+    """Second derivatives (3, 3) of the position field: rows [x_,11, x_,22, x_,12] (m^-1)
+    in the reference (mesh) axes of one patch, ``xl`` (6, 3), ``G`` (3, 6). Linear in xl;
+    zero for any affine map (rigid motions, uniform stretch)."""
+    return G @ xl
 
 
-def heights(xl):
-    """Heights (3,) of the opposite vertices above the plane of the triangle, xl (6,3)."""
+def curvature(xl, G, R):
+    """Curvature-change tensor (2,2) in material axes (1/m) of one triangle's patch: the
+    component of :func:`hessian_vectors` along the deformed face normal."""
     q0, q1, q2 = xl[0], xl[1], xl[2]
-    n = _unit(jnp.cross(q1 - q0, q2 - q0))
-    return (xl[3:] - q0) @ n
-
-
-def curvature(xl, M, R):
-    """Curvature-change tensor (2,2) in material axes (1/m) of one triangle's patch."""
-    h11, h22, h12 = M @ heights(xl)
+    n = jnp.cross(q1 - q0, q2 - q0)
+    h11, h22, h12 = hessian_vectors(xl, G) @ (n / jnp.sqrt(jnp.sum(n * n)))
     H = jnp.array([[h11, h12], [h12, h22]])
     return R.T @ H @ R
 
 
-def bending_element_energy(xl, M, area, D, R):
+def bending_operator(G, R):
+    """(3, 6) map from the patch positions (one coordinate) to ``k = [K11, K22, 2 K12]``
+    in material axes."""
+    c, s = R[0, 0], R[1, 0]
+    # K = R^T H R for symmetric H = [[h11, h12], [h12, h22]], in Voigt form
+    T = jnp.array([[c * c, s * s, 2 * c * s],
+                   [s * s, c * c, -2 * c * s],
+                   [-2 * c * s, 2 * c * s, 2 * (c * c - s * s)]])
+    return T @ G
+
+
+def bending_element_matrix(G, area, D, R):
+    """Element stiffness (6, 6) in N*m: the energy is ``1/2 sum_c x_c . K x_c`` over the
+    three coordinates c of the patch positions (so the 18x18 Hessian is ``K kron I3``)."""
+    B = bending_operator(G, R)
+    return area * (B.T @ D @ B)
+
+
+def bending_element_energy(xl, G, area, D, R):
     """Bending energy (J) of one triangle's patch; D (3,3) Voigt in material axes."""
-    k = to_voigt(curvature(xl, M, R))
-    return 0.5 * area * (k @ (D @ k))
+    k = bending_operator(G, R) @ xl  # (3 Voigt, 3 coordinates)
+    return 0.5 * area * jnp.sum(k * (D @ k))

@@ -11,9 +11,9 @@ import jax
 import jax.numpy as jnp
 
 from jaxtex._types import Points3, Scalar
-from jaxtex.sheet.bending import bending_element_energy
+from jaxtex.sheet.bending import bending_element_energy, bending_element_matrix
 from jaxtex.sheet.material import SheetMaterial
-from jaxtex.sheet.membrane import membrane_element_energy, rotation
+from jaxtex.sheet.membrane import membrane_element_energy, membrane_psd_hessian, rotation
 from jaxtex.sheet.mesh import SheetMesh
 from jaxtex.solve.problem import ElementTerm, Problem
 
@@ -50,11 +50,26 @@ def _membrane_fn(xl, d, params, load):
     return W + mat.areal_density[e] * d["area"] * g * jnp.mean(xl[:, 2])
 
 
+def _membrane_psd(xl, d, params, load):
+    """Closed-form PSD membrane Hessian (9,9); gravity is linear in x."""
+    mat = material_of(params)
+    R = rotation(mat.cut_angle_rad)
+    return membrane_psd_hessian(xl, d["Dm_inv"], d["area"], mat.A[d["eid"]], R)
+
+
+def _bending_hessian(xl, d, params, load):
+    """Exact (constant, PSD) bending Hessian (18,18) = K kron I3."""
+    mat = material_of(params)
+    R = rotation(mat.cut_angle_rad)
+    K = bending_element_matrix(d["G"], d["area"], mat.D[d["eid"]], R)
+    return jnp.kron(K, jnp.eye(3))
+
+
 def _bending_fn(xl, d, params, load):
     mat = material_of(params)
     e = d["eid"]
     R = rotation(mat.cut_angle_rad)
-    return bending_element_energy(xl, d["M"], d["area"], mat.D[e], R)
+    return bending_element_energy(xl, d["G"], d["area"], mat.D[e], R)
 
 
 def membrane_term(mesh: SheetMesh, g: float = 0.0) -> ElementTerm:
@@ -62,13 +77,15 @@ def membrane_term(mesh: SheetMesh, g: float = 0.0) -> ElementTerm:
     element term, 3 nodes per triangle."""
     d = membrane_data(mesh)
     d["g"] = jnp.full(mesh.n_tris, float(g))
-    return ElementTerm(conn=mesh.tris, fn=_membrane_fn, data=d, name="membrane")
+    return ElementTerm(conn=mesh.tris, fn=_membrane_fn, data=d, name="membrane",
+                       psd_hessian=_membrane_psd)
 
 
 def bending_term(mesh: SheetMesh) -> ElementTerm:
-    """CR bending element term, 6-node stencil per triangle."""
-    d = dict(eid=jnp.arange(mesh.n_tris), M=mesh.bend_M, area=mesh.area)
-    return ElementTerm(conn=mesh.bend_conn, fn=_bending_fn, data=d, name="bending")
+    """Quadratic bending element term, 6-node stencil per triangle."""
+    d = dict(eid=jnp.arange(mesh.n_tris), G=mesh.bend_G, area=mesh.area)
+    return ElementTerm(conn=mesh.bend_conn, fn=_bending_fn, data=d, name="bending",
+                       psd_hessian=_bending_hessian, constant_hessian=True)
 
 
 def sheet_problem(mesh: SheetMesh, *, g: float = 0.0, bending: bool = True) -> Problem:
@@ -92,11 +109,11 @@ def membrane_energy(x: Points3, mesh: SheetMesh, material: SheetMaterial) -> Sca
 
 @eqx.filter_jit
 def bending_energy(x: Points3, mesh: SheetMesh, material: SheetMaterial) -> Scalar:
-    """Anisotropic CR (edge-midpoint normal) bending energy (J); see jaxtex.sheet.bending."""
+    """Anisotropic quadratic (Morley / CR patch) bending energy (J); see jaxtex.sheet.bending."""
     R = rotation(material.cut_angle_rad)
     xl = x[mesh.bend_conn]
     W = jax.vmap(bending_element_energy, in_axes=(0, 0, 0, 0, None))(
-        xl, mesh.bend_M, mesh.area, material.D, R)
+        xl, mesh.bend_G, mesh.area, material.D, R)
     return jnp.sum(W)
 
 

@@ -10,7 +10,7 @@ host, the topology of the Crouzeix-Raviart (edge-midpoint) bending element:
 * ``edges``/``edge_tris``: unique edges and their one or two triangles (``-1``);
 * ``Dm_inv`` (t,2,2): inverse of the reference edge matrix ``[X1-X0, X2-X0]``;
 * ``area`` (t,): reference areas in m^2;
-* ``bend_conn`` (t,6), ``bend_M`` (t,3,3): stencils and patch matrices of the bending
+* ``bend_conn`` (t,6), ``bend_G`` (t,3,6): stencils and second-derivative operators of the bending
   element (:func:`jaxtex.sheet.bending.patch_stencil`).
 
 The square and rectangle meshes split every grid cell along the same diagonal: invariant
@@ -43,7 +43,7 @@ class SheetMesh(eqx.Module):
     Dm_inv: Float[Array, "t 2 2"]
     area: Float[Array, " t"]
     bend_conn: Int[Array, "t 6"]
-    bend_M: Float[Array, "t 3 3"]
+    bend_G: Float[Array, "t 3 6"]
 
     @property
     def n_nodes(self) -> int:
@@ -118,7 +118,7 @@ def mesh_from_arrays(X, tris) -> SheetMesh:
     tri_opp[half_tri[h0], half_loc[h0]] = tris[half_tri[h1], half_loc[h1]]
     tri_opp[half_tri[h1], half_loc[h1]] = tris[half_tri[h0], half_loc[h0]]
     try:
-        bconn, bM = patch_stencil(X, tris, tri_opp)
+        bconn, bG = patch_stencil(X, tris, tri_opp)
     except ValueError:
         raise JaxtexError(
             "mesh is too small for the bending element (a triangle's 6-node patch is "
@@ -133,7 +133,7 @@ def mesh_from_arrays(X, tris) -> SheetMesh:
         Dm_inv=jnp.asarray(Dm_inv),
         area=jnp.asarray(area),
         bend_conn=jnp.asarray(bconn),
-        bend_M=jnp.asarray(bM),
+        bend_G=jnp.asarray(bG),
     )
 
 

@@ -23,7 +23,8 @@ import jax.numpy as jnp
 import numpy as np
 
 from jaxtex.errors import JaxtexError
-from jaxtex.solve.newton import NewtonOptions, _factorize, hessian_matrix
+from jaxtex.solve.linsolve import solve_hessian
+from jaxtex.solve.newton import NewtonOptions, hessian_matrix
 from jaxtex.solve.problem import Problem
 from jaxtex.solve.stepping import Trajectory, solve_steps
 
@@ -80,13 +81,7 @@ def trajectory_vjp(problem: Problem, trajectory: Trajectory, params, dloss_dx):
         rhs = a[k].reshape(-1)[red.free_dofs]
         lam = np.zeros(3 * n)
         if np.any(rhs != 0):
-            try:
-                lu = _factorize(Kmat)
-            except RuntimeError:
-                d = float(np.mean(np.abs(Kmat.data[red.diag_pos])))
-                Kmat.data[red.diag_pos] += 1e-12 * d
-                lu = _factorize(Kmat)
-            lam[red.free_dofs] = lu.solve(rhs)
+            lam[red.free_dofs] = solve_hessian(Kmat, red, rhs)
         lam = lam.reshape(n, 3)
         if np.any(lam != 0):
             g = _param_vjp(problem, jnp.asarray(xk), params, load, jnp.asarray(lam))

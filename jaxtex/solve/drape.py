@@ -226,7 +226,7 @@ def build_problem(mesh, *, g: float, friction: bool):
     if friction:
         terms.append(nodal_term(_friction_fn, n, data={"nid": nid}, name="friction"))
     terms.append(nodal_term(_inertia_fn, n, data={"nid": nid}, project=False,
-                            name="inertia"))
+                            name="inertia", constant_hessian=True))
     return base.with_terms(*terms)
 
 
@@ -239,116 +239,18 @@ def node_areas(mesh):
 # ----------------------------------------------------------------------------- Newton
 
 
-@eqx.filter_jit
-def _energy_jit(problem, x, params, load):
-    return problem.energy(x, params, load)
-
-
-@eqx.filter_jit
-def _energy_grad_jit(problem, x, params, load):
-    return jax.value_and_grad(lambda y: problem.energy(y, params, load))(x)
-
-
-def _is_pd(lu) -> bool:
-    """Positive definite from a symmetric-mode SuperLU: no pivoting, positive pivots."""
-    return bool(np.array_equal(lu.perm_r, lu.perm_c) and np.all(lu.U.diagonal() > 0))
-
-
 def newton_drape(problem, x0, params, load, *, gtol: float, max_iter: int = 60,
-                 max_step: float = 0.005, max_line_search: int = 25,
-                 callback=None) -> StepResult:
-    """Projected Newton for one drape step (host loop; H2's sparse assembly).
+                 max_step: float = 0.005, callback=None, hessian: str = "auto") -> StepResult:
+    """One drape step: :func:`jaxtex.solve.newton.minimize` with an absolute force tolerance
+    ``gtol`` (N), Newton directions capped at ``max_step`` m per node, step doubling, and
+    the exact Hessian whenever it is positive definite (quadratic convergence near a stable
+    state) else the closed-form PSD one (membrane without its compressive geometric
+    stiffness, constant quadratic bending, per-node projected contact)."""
+    from jaxtex.solve.newton import NewtonOptions, minimize
 
-    Per iteration: per-element PSD-projected Hessians summed into the fixed pattern
-    (:func:`jaxtex.solve.sparse.assemble_pair_blocks`), SuperLU, the Newton direction
-    clamped so that no node moves more than ``max_step`` m (a trust region: the flat
-    sheet is nearly a mechanism out of plane, and unclamped steps of the floppy nodes
-    waste the line search), Armijo backtracking; a diagonal shift grows 100x if the
-    direction is not a descent. Converged when max|grad| <= ``gtol`` (N).
-    """
-    import scipy.sparse.linalg as spla
-
-    from jaxtex.solve.sparse import assemble_pair_blocks, pattern_for
-
-    pat = pattern_for(problem)
-    red = pat.reduced(None)
-    x = np.array(x0, dtype=np.float64)
-    E, g = _energy_grad_jit(problem, jnp.asarray(x), params, load)
-    E, g = float(E), np.asarray(g).reshape(-1)
-    gn = float(np.max(np.abs(g)))
-    if not np.isfinite(E) or not np.isfinite(gn):
-        return StepResult(x, False, 0, gn, E, "non-finite energy at the start")
-    if gn <= gtol:
-        return StepResult(x, True, 0, gn, E, "converged (initial)")
-    mu = 1e-10
-    exact_ok = True
-    for it in range(1, max_iter + 1):
-        accepted = False
-        # exact Hessian while it is positive definite (quadratic convergence near a
-        # stable equilibrium), else per-element PSD projection plus a growing shift
-        for kind in (("exact", "projected") if exact_ok else ("projected",)):
-            blocks = assemble_pair_blocks(problem, pat, jnp.asarray(x), params, load,
-                                          kind == "projected")
-            K = red.matrix(blocks)
-            dscale = float(np.mean(np.abs(K.data[red.diag_pos]))) or 1.0
-            mu_k = 1e-10 if kind == "exact" else mu
-            while mu_k <= 1e2:
-                Ks = K.copy()
-                Ks.data[red.diag_pos] += mu_k * dscale
-                try:
-                    lu = spla.splu(Ks, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
-                                   options=dict(SymmetricMode=True))
-                except RuntimeError:
-                    lu = None
-                if kind == "exact" and (lu is None or not _is_pd(lu)):
-                    break
-                if lu is None:
-                    mu_k = max(mu_k * 100.0, 1e-8)
-                    continue
-                dx = -lu.solve(g)
-                big = float(np.max(np.abs(dx))) if dx.size else 0.0
-                if big > max_step:
-                    dx *= max_step / big
-                slope = float(g @ dx)
-                if not np.all(np.isfinite(dx)) or slope >= 0:
-                    if kind == "exact":
-                        break
-                    mu_k = max(mu_k * 100.0, 1e-8)
-                    continue
-                alpha = 1.0
-                for _ in range(max_line_search):
-                    xt = x + alpha * dx.reshape(x.shape)
-                    Et = float(_energy_jit(problem, jnp.asarray(xt), params, load))
-                    if np.isfinite(Et) and (Et <= E + 1e-4 * alpha * slope
-                                            or abs(Et - E) <= 1e-14 * abs(E)):
-                        accepted = True
-                        break
-                    alpha *= 0.5
-                if accepted or kind == "exact":
-                    break
-                mu_k = max(mu_k * 100.0, 1e-8)
-            if accepted:
-                if kind == "projected":
-                    mu = mu_k
-                break
-            if kind == "exact":
-                exact_ok = False
-        if not accepted:
-            return StepResult(x, False, it, gn, E, "line search failed")
-        x = xt
-        E, g = _energy_grad_jit(problem, jnp.asarray(x), params, load)
-        E, g = float(E), np.asarray(g).reshape(-1)
-        gn = float(np.max(np.abs(g)))
-        if alpha == 1.0:
-            mu = max(mu / 10.0, 1e-10)
-            exact_ok = True
-        if callback is not None:
-            callback(dict(iteration=it, energy=E, residual=gn, alpha=alpha, mu=mu, kind=kind))
-        if not np.isfinite(gn):
-            return StepResult(x, False, it, gn, E, "non-finite gradient")
-        if gn <= gtol:
-            return StepResult(x, True, it, gn, E, "converged")
-    return StepResult(x, False, max_iter, gn, E, "max_iter reached")
+    opts = NewtonOptions(rtol=0.0, atol=gtol, max_iter=max_iter, max_step=max_step,
+                         extrapolate=True, hessian=hessian, max_line_search=25)
+    return minimize(problem, x0, params, options=opts, load=load, callback=callback)
 
 
 # ----------------------------------------------------------------------------- result
@@ -456,6 +358,28 @@ def _lagged(x, t, mold, area, kappa, gap, delta):
 _lagged_jit = jax.jit(_lagged)
 
 
+@jax.jit
+def _push_out(x, t, mold, gap):
+    """Nodes inside a body at load t moved out along its SDF gradient (the predictor's
+    contact correction); others unchanged."""
+    from jaxtex.mold.contact import contact_normals
+
+    d = mold.sdf(x, t)  # (nb, n)
+    nrm = contact_normals(x, t, mold)
+    push = jnp.maximum(gap - d, 0.0)
+    return x + jnp.sum(push[..., None] * nrm, axis=0)
+
+
+def predict(x_prev, x_pp, t_new, t_prev, t_pp, mold, gap, secant: bool = True):
+    """Start of the Newton iteration for the step t_prev -> t_new: the secant extrapolation
+    of the last two accepted states (the path is smooth between fold events), then nodes
+    pushed out of the moulds. Only the start point changes; the minimised potential not."""
+    x = np.asarray(x_prev)
+    if secant and x_pp is not None and t_prev > t_pp:
+        x = x + (t_new - t_prev) / (t_prev - t_pp) * (x - np.asarray(x_pp))
+    return np.asarray(_push_out(jnp.asarray(x), float(t_new), mold, float(gap)))
+
+
 @eqx.filter_jit
 def _term_energy(term, x, params, load):
     return term.energy(x, params, load)
@@ -505,6 +429,7 @@ def drape(
     keep_lagged: bool = False,
     newton_callback: Callable[[dict], Any] | None = None,
     mesh_pattern: str = "diagonal",
+    predictor: str = "secant",
 ) -> DrapeResult:
     """Drape a square specimen into ``mold`` (default the seed's punch and die).
 
@@ -610,6 +535,7 @@ def drape(
     states, loads, stats, forces, pens, lagged = [], [], [], [], [], []
     energies: dict[str, list] = {}
     x_prev, v_prev, t_prev = x0.copy(), np.zeros_like(x0), 0.0
+    x_pp, t_pp = None, 0.0
     lam_prev, nrm_prev = lam0, nrm0
     status = "completed"
     bar = None
@@ -634,7 +560,9 @@ def drape(
                 dt_k = None if dt is None else dt * dt_frac * n_steps
                 load = make_load(t_try, t_prev, x_prev, v_prev, lam_prev, nrm_prev, dt_k)
                 t1 = time.perf_counter()
-                res = newton_drape(problem, x_prev, params, load, gtol=gtol,
+                xs = predict(x_prev, x_pp, t_try, t_prev, t_pp, mold, contact_gap_m,
+                             secant=predictor == "secant")
+                res = newton_drape(problem, xs, params, load, gtol=gtol,
                                    max_iter=max_newton, max_step=mstep,
                                    callback=newton_callback)
                 sec = time.perf_counter() - t1
@@ -665,6 +593,8 @@ def drape(
                 energies.setdefault(name, []).append(v)
             lam_prev, nrm_prev = _lagged_jit(jnp.asarray(x), t_try, mold, area, kappa,
                                              float(contact_gap_m), float(penalty_smoothing_m))
+            # the flat start is not an equilibrium: extrapolate only between solved states
+            x_pp, t_pp = (x_prev, t_prev) if states[:-1] else (None, 0.0)
             x_prev, v_prev, t_prev = x, v_new, t_try
             if abs(t_try - t_goal) < 1e-12:
                 k_target += 1
@@ -714,8 +644,7 @@ def trajectory_adjoint(result: DrapeResult, loss_fn: Callable, params=None):
     The lagged friction data (normal forces and normals of the previous state) are
     treated as functions of the previous state, so friction couples the steps too.
     """
-    import scipy.sparse.linalg as spla
-
+    from jaxtex.solve.linsolve import solve_hessian
     from jaxtex.solve.newton import hessian_matrix
 
     if not result.lagged or len(result.lagged) != len(result.states):
@@ -759,10 +688,7 @@ def trajectory_adjoint(result: DrapeResult, loss_fn: Callable, params=None):
         _, load = grad_step(k, X[k], X[k - 1], xkm2, params)
         Hk, red = hessian_matrix(problem, X[k], params, load, project=False)
         rhs = np.asarray(dL_dx[k - 1] + w_next[k]).reshape(-1)[red.free_dofs]
-        try:
-            lam_k = spla.splu(Hk.tocsc()).solve(rhs)
-        except RuntimeError:
-            raise JaxtexError(f"adjoint: the Hessian of step {k} is singular") from None
+        lam_k = solve_hessian(Hk, red, rhs)
         lam_full = np.zeros(X[k].size)
         lam_full[red.free_dofs] = lam_k
         lam_full = jnp.asarray(lam_full.reshape(X[k].shape))

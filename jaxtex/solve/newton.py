@@ -3,8 +3,9 @@
 Each iteration: energy and gradient (one jit), element Hessians summed into a fixed sparse
 pattern (one jit per term; exact, or with per-element PSD projection when the exact one is
 not positive definite), a diagonal shift ``mu * mean(diag)`` (Levenberg-style, grown on
-failure), a SuperLU factorisation of the free-DOF block (scipy, on the host, symmetric
-mode; its pivots give the inertia), and an Armijo backtracking line search on the energy.
+failure), a sparse Cholesky of the free-DOF block (:mod:`jaxtex.solve.linsolve`: CHOLMOD or
+SuperLU, symbolic analysis once per pattern; a failed factorisation means "not positive
+definite"), and an Armijo backtracking line search on the energy.
 The energy decreases monotonically. Optional inertia (BDF1) adds
 ``sum c_i/2 |x_i - xhat_i|^2`` with ``c = m / dt^2``.
 """
@@ -20,7 +21,6 @@ import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
-import scipy.sparse.linalg as spla
 
 from jaxtex.errors import JaxtexError
 from jaxtex.solve.problem import Problem, callable_problem
@@ -39,7 +39,13 @@ class NewtonOptions(eqx.Module):
     Chen et al., "Stabler Neo-Hookean simulation", 2024) plus a diagonal shift
     ``mu * mean(diag)`` grown by 100x until the line search succeeds; 'projected' always
     projects; 'exact' never projects (shift until positive definite). ``project=False``
-    means 'exact'.
+    means 'exact'. In 'auto', after the exact Hessian was found indefinite it is skipped
+    for 2, 4, ... up to 8 iterations (a buckling transient), and tried again after that.
+
+    ``max_step`` (m) caps the largest DOF change of a Newton direction (a trust region
+    against floppy fold modes); with ``extrapolate`` a full step that lowered the energy
+    is doubled while the energy keeps falling (up to ``max_step``): the projected Hessian
+    over-estimates the curvature along buckling modes.
     """
 
     rtol: float = 1e-9
@@ -53,6 +59,8 @@ class NewtonOptions(eqx.Module):
     project: bool = True
     hessian: str = "auto"
     max_cutbacks: int = 8
+    max_step: float = float("inf")
+    extrapolate: bool = False
     verbose: bool = False
 
 
@@ -88,19 +96,6 @@ def _energy(problem, x, params, load, c, xhat):
 def _energy_grad(problem, x, params, load, c, xhat):
     return jax.value_and_grad(lambda y: problem.energy(y, params, load)
                               + _inertia_energy(y, c, xhat))(x)
-
-
-def _factorize(K):
-    return spla.splu(K, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
-                     options=dict(SymmetricMode=True))
-
-
-def _is_pd(lu) -> bool:
-    """Positive definiteness from a symmetric-mode SuperLU factorisation: no off-diagonal
-    pivoting happened (perm_r == perm_c) and every pivot is positive (Sylvester inertia)."""
-    if not np.array_equal(lu.perm_r, lu.perm_c):
-        return False
-    return bool(np.all(lu.U.diagonal() > 0))
 
 
 def hessian_matrix(problem: Problem, x, params, load=None, *, fixed_mask=None, c=None,
@@ -172,86 +167,112 @@ def minimize(energy_fn: Problem | Callable, x0, params, *, fixed_mask=None,
     mode = opts.hessian if opts.project else "exact"
     if mode not in ("auto", "exact", "projected"):
         raise JaxtexError(f"NewtonOptions.hessian must be auto/exact/projected, got {mode!r}")
+    solver = red.solver()
+    hess_cache: dict = {}
     n_projected = 0
-    skip_exact = 0  # auto: after the exact Hessian failed, project for a couple of iterations
+    skip_exact, skip_next = 0, 2
+
+    def energy(y):
+        return float(_energy(problem, jnp.asarray(y), params, load, c, xhat))
+
+    def direction(kind, mu_start):
+        """(dx, slope, mu) of a descent direction from the ``kind`` Hessian, or None."""
+        blocks = assemble_pair_blocks(problem, pat, jnp.asarray(x), params, load,
+                                      kind == "projected", hess_cache)
+        K = red.matrix(blocks)
+        if c is not None:
+            K.data[red.diag_pos] += np.asarray(c).reshape(-1)[free]
+        dscale = float(np.mean(np.abs(K.data[red.diag_pos]))) or 1.0
+        mu_k = mu_start
+        while mu_k <= opts.max_regularization:
+            data = K.data.copy()
+            data[red.diag_pos] += mu_k * dscale
+            if solver.factor(data):
+                dx = -solver.solve(g)
+                big = float(np.max(np.abs(dx)))
+                if big > opts.max_step:
+                    dx *= opts.max_step / big
+                slope = float(g @ dx)
+                if np.all(np.isfinite(dx)) and slope < 0:
+                    return dx, slope, mu_k
+            if mode == "auto" and kind == "exact":
+                return None  # indefinite: use the projected Hessian instead of shifting
+            mu_k = max(mu_k * 100.0, 1e-8)
+        return None
+
+    def line_search(dx, slope):
+        """(alpha, x_new, E_new) by Armijo backtracking, then doubling; or None."""
+        alpha = 1.0
+        for _ in range(opts.max_line_search):
+            xt = x.copy()
+            xt.reshape(-1)[free] += alpha * dx
+            Et = energy(xt)
+            if np.isfinite(Et) and (Et <= E + opts.armijo * alpha * slope
+                                    # at round-off level the energy cannot resolve the
+                                    # decrease: the gradient judges the step afterwards
+                                    or (alpha == 1.0 and abs(Et - E) <= 1e-13 * abs(E))):
+                break
+            alpha *= 0.5
+        else:
+            return None
+        if alpha == 1.0 and opts.extrapolate:
+            big = float(np.max(np.abs(dx)))
+            while 2.0 * alpha * big <= opts.max_step:
+                xe = x.copy()
+                xe.reshape(-1)[free] += 2.0 * alpha * dx
+                Ee = energy(xe)
+                if not (np.isfinite(Ee) and Ee < Et):
+                    break
+                xt, Et, alpha = xe, Ee, 2.0 * alpha
+        return alpha, xt, Et
+
     for it in range(1, opts.max_iter + 1):
-        xj = jnp.asarray(x)
         kinds = ["exact", "projected"] if mode == "auto" else [mode]
         if mode == "auto" and skip_exact > 0:
             kinds = ["projected"]
             skip_exact -= 1
-        accepted = False
+        step = None
         for kind in kinds:
-            blocks = assemble_pair_blocks(problem, pat, xj, params, load, kind == "projected")
-            K = red.matrix(blocks)
-            if c is not None:
-                K.data[red.diag_pos] += np.asarray(c).reshape(-1)[free]
-            dscale = float(np.mean(np.abs(K.data[red.diag_pos]))) or 1.0
-            # auto: the exact Hessian is used only where it is positive definite, with the
-            # smallest shift (quadratic convergence near minima); otherwise projected.
-            mu_k = opts.regularization if (mode == "auto" and kind == "exact") else mu
-            while mu_k <= opts.max_regularization:
-                Ks = K.copy()
-                Ks.data[red.diag_pos] += mu_k * dscale
-                try:
-                    lu = _factorize(Ks)
-                except RuntimeError:
-                    lu = None
-                if lu is None or (kind == "exact" and not _is_pd(lu)):
+            mu_start = opts.regularization if (mode == "auto" and kind == "exact") else mu
+            while step is None and mu_start <= opts.max_regularization:
+                d = direction(kind, mu_start)
+                if d is None:
+                    break
+                dx, slope, mu_k = d
+                step = line_search(dx, slope)
+                if step is None:
                     if mode == "auto" and kind == "exact":
                         break
-                    mu_k = max(mu_k * 100.0, 1e-8)
-                    continue
-                dx = -lu.solve(g)
-                slope = float(g @ dx)
-                if not np.all(np.isfinite(dx)) or slope >= 0:
-                    mu_k = max(mu_k * 100.0, 1e-8)
-                    continue
-                alpha = 1.0
-                for _ in range(opts.max_line_search):
-                    xt = x.copy()
-                    xt.reshape(-1)[free] += alpha * dx
-                    Et = float(_energy(problem, jnp.asarray(xt), params, load, c, xhat))
-                    if np.isfinite(Et) and Et <= E + opts.armijo * alpha * slope:
-                        accepted = True
-                        break
-                    # At round-off level the energy cannot resolve the decrease: take the
-                    # full Newton step (it is judged by the gradient afterwards).
-                    if alpha == 1.0 and np.isfinite(Et) and abs(Et - E) <= 1e-13 * abs(E):
-                        accepted = True
-                        break
-                    alpha *= 0.5
-                if accepted:
-                    break
-                if mode == "auto" and kind == "exact":
-                    break
-                mu_k = max(mu_k * 100.0, 1e-8)
-            if accepted:
+                    mu_start = max(mu_k * 100.0, 1e-8)
+            if step is not None:
                 if kind == "projected":
                     n_projected += 1
                     mu = mu_k
                     if mode == "auto" and len(kinds) == 2:
-                        skip_exact = 2
+                        skip_exact, skip_next = skip_next, min(2 * skip_next, 8)
+                elif mode == "auto":
+                    skip_next = 2
                 break
-        if not accepted:
+        if step is None:
             if residuals[-1] <= 1e-8 * g0:
                 converged, msg = True, "converged (round-off limit of the energy)"
             else:
                 msg = "line search failed at maximum regularisation"
             break
-        step = alpha * float(np.max(np.abs(dx)))
-        x = xt
+        alpha, x, E_new = step
+        moved = alpha * float(np.max(np.abs(dx)))
         E_old = E
         E, g = eg(x)
         gn = float(np.max(np.abs(g)))
         energies.append(E)
         residuals.append(gn)
-        if alpha == 1.0:
+        if alpha >= 1.0:
             mu = max(mu / 10.0, opts.regularization)
         if opts.verbose:
             print(f"  newton {it}: E={E:.12e} |g|={gn:.3e} alpha={alpha:g} mu={mu:.1e}")
         if callback is not None:
-            callback(dict(iteration=it, energy=E, residual=gn, alpha=alpha, mu=mu))
+            callback(dict(iteration=it, energy=E, residual=gn, alpha=alpha, mu=mu, kind=kind,
+                          x=x, grad=g))
         if not np.isfinite(gn):
             msg = "non-finite gradient"
             break
@@ -261,7 +282,7 @@ def minimize(energy_fn: Problem | Callable, x0, params, *, fixed_mask=None,
         if abs(E - E_old) <= 1e-14 * abs(E_old) and gn <= 1e-7 * g0:
             converged, msg = True, "converged (round-off limit of the energy)"
             break
-        if step <= opts.xtol and alpha == 1.0:
+        if moved <= opts.xtol and alpha == 1.0:
             converged, msg = True, "converged (step)"
             break
     return StepResult(x=x, converged=converged, iterations=it, residual_norm=residuals[-1],

@@ -11,6 +11,12 @@ gathered inside ``fn`` with an element index stored in ``data``). A nodal term
 (contact, gravity, springs) is a term with ``conn = arange(n)[:, None]`` (k = 1): its
 Hessian is 3x3 block diagonal.
 
+Optionally ``psd_hessian(x_local, data_e, params, load) -> (3k, 3k)`` gives a positive
+semi-definite element Hessian in closed form (node-major), used by the projected Newton
+solver instead of the autodiff Hessian followed by an eigen-projection (which costs a
+batched eigh per iteration). ``constant_hessian=True`` declares the energy quadratic in x
+(bending, inertia): a Newton solve assembles its Hessian once per call.
+
 ``params`` is the differentiable pytree (material, mould parameters, ...); ``load`` the
 per-step load parameters (prescribed displacement, mould stroke, ...). Pass loads as JAX
 arrays so a new value does not recompile. ``fn`` must be a module-level function (it is
@@ -41,6 +47,8 @@ class ElementTerm(eqx.Module):
     project: bool = eqx.field(static=True, default=True)
     has_hessian: bool = eqx.field(static=True, default=True)
     name: str = eqx.field(static=True, default="term")
+    psd_hessian: Callable | None = eqx.field(static=True, default=None)
+    constant_hessian: bool = eqx.field(static=True, default=False)
 
     def energies(self, x, params, load):
         """Per-element energies (t,)."""
@@ -52,14 +60,14 @@ class ElementTerm(eqx.Module):
 
 
 def nodal_term(fn: Callable, n_nodes: int, data=None, *, project: bool = True,
-               nodes=None, name: str = "nodal") -> ElementTerm:
+               nodes=None, name: str = "nodal", constant_hessian: bool = False) -> ElementTerm:
     """A term with one node per element: ``fn(x_i (1,3), data_i, params, load)``.
 
     ``nodes`` (m,) restricts it to a subset of nodes (default all n).
     """
     idx = np.arange(n_nodes) if nodes is None else np.asarray(nodes)
     return ElementTerm(conn=jnp.asarray(idx[:, None]), fn=fn, data=data, project=project,
-                       name=name)
+                       name=name, constant_hessian=constant_hessian)
 
 
 class Problem(eqx.Module):

@@ -30,6 +30,16 @@ class ReducedPattern:
     indptr: np.ndarray
     perm: np.ndarray  # (nnz,) slots into the flattened (P*9,) pair blocks
     diag_pos: np.ndarray  # (n_free,) positions of the diagonal in the CSC data
+    _solver: object = None
+
+    def solver(self):
+        """The cached :class:`jaxtex.solve.linsolve.SymmetricSolver` of this pattern
+        (symbolic analysis once)."""
+        from jaxtex.solve.linsolve import SymmetricSolver, backend_name
+
+        if self._solver is None or self._solver.backend != backend_name():
+            self._solver = SymmetricSolver(self.indptr, self.indices, self.n_free)
+        return self._solver
 
     def matrix(self, pair_blocks_flat: np.ndarray) -> sp.csc_matrix:
         data = pair_blocks_flat[self.perm]
@@ -133,28 +143,46 @@ def term_pair_blocks(term: ElementTerm, x, params, load, pair_index, n_pairs: in
                      project: bool):
     """Element Hessians of ``term`` at x summed into (n_pairs, 9) node-pair blocks.
 
-    With ``project`` each element Hessian is replaced by its PSD part (one batched eigh;
-    one per jit, since two batched eigh calls in one jit deadlocked on CPU).
+    With ``project`` each element Hessian is replaced by the term's closed-form
+    ``psd_hessian`` when it has one, else by its PSD part (one batched eigh; one per jit,
+    since two batched eigh calls in one jit deadlocked on CPU).
     """
     xl = x[term.conn]
     t, k = term.conn.shape
-    H = jax.vmap(jax.hessian(term.fn), in_axes=(0, 0, None, None))(xl, term.data, params, load)
-    H = H.reshape(t, 3 * k, 3 * k)
-    if project and term.project:
-        H = _project_psd(0.5 * (H + jnp.swapaxes(H, 1, 2)))
+    if project and term.project and term.psd_hessian is not None:
+        H = jax.vmap(term.psd_hessian, in_axes=(0, 0, None, None))(xl, term.data, params, load)
+    else:
+        H = jax.vmap(jax.hessian(term.fn), in_axes=(0, 0, None, None))(
+            xl, term.data, params, load).reshape(t, 3 * k, 3 * k)
+        if project and term.project:
+            H = _project_psd(0.5 * (H + jnp.swapaxes(H, 1, 2)))
     H = H.reshape(t, k, 3, k, 3).transpose(0, 1, 3, 2, 4).reshape(t * k * k, 9)
     return jnp.zeros((n_pairs, 9), H.dtype).at[pair_index].add(H)
 
 
 def assemble_pair_blocks(problem: Problem, pat: Pattern, x, params, load,
-                         project: bool) -> np.ndarray:
-    """Host (P*9,) array of the summed Hessian blocks of all terms."""
+                         project: bool, cache: dict | None = None) -> np.ndarray:
+    """Host (P*9,) array of the summed Hessian blocks of all terms.
+
+    With a ``cache`` dict (one per Newton solve: fixed params and load), the blocks of the
+    terms with ``constant_hessian`` are computed on the first call and reused.
+    """
     total = None
+    const = None if cache is None else cache.get(("const", project))
     for term, idx in zip(problem.terms, pat.term_pair_index, strict=True):
-        if idx is None:
+        if idx is None or (const is not None and term.constant_hessian):
             continue
         blk = term_pair_blocks(term, x, params, load, idx, pat.n_pairs, project)
+        if cache is not None and term.constant_hessian:
+            cache[("new", project)] = blk if ("new", project) not in cache else (
+                cache[("new", project)] + blk)
+            continue
         total = blk if total is None else total + blk
+    if cache is not None and const is None:
+        const = cache.pop(("new", project), None)
+        cache[("const", project)] = const
+    if const is not None:
+        total = const if total is None else total + const
     if total is None:
         return np.zeros(pat.n_pairs * 9)
     return np.asarray(total).reshape(-1)
