@@ -62,13 +62,141 @@ def _scaled_q(P, Op, h):
     return Q * s[..., None, :], s
 
 
-def patch_stencil(X: np.ndarray, tris: np.ndarray, tri_opp: np.ndarray):
-    """Host precompute of the 6-node stencils (t,6) and patch matrices M_T (t,3,3).
+# The symmetries of the square (about the centre of the bounding box), identity first:
+# rotations by 90, 180, 270 degrees, mirrors x -> -x, y -> -y, and across y = x, y = -x.
+_SQUARE_GROUP = np.array([
+    [[1, 0], [0, 1]], [[0, -1], [1, 0]], [[-1, 0], [0, -1]], [[0, 1], [-1, 0]],
+    [[-1, 0], [0, 1]], [[1, 0], [0, -1]], [[0, 1], [1, 0]], [[0, -1], [-1, 0]],
+], dtype=np.float64)
 
-    ``[H11, H22, H12] = M_T @ w`` with w the heights of stencil nodes 3..5. Interior
-    triangles use the three opposite vertices; across a boundary edge the missing vertex
-    is replaced by the nearby node (of the triangles around T's vertices, then one ring
-    further) that makes the interpolation best conditioned.
+
+def _mesh_symmetries(X: np.ndarray, tris: np.ndarray):
+    """Node and triangle permutations of the square symmetries that map the mesh onto
+    itself (nodes to nodes within 1e-6 of the shortest edge, triangles to triangles),
+    identity first: lists of (n,) and (t,) index maps ``v -> g(v)``, ``T -> g(T)``."""
+    from scipy.spatial import cKDTree
+
+    n, t = X.shape[0], tris.shape[0]
+    Y = X - 0.5 * (X.min(axis=0) + X.max(axis=0))
+    e = X[tris] - X[np.roll(tris, 1, axis=1)]
+    tol = 1e-6 * np.sqrt((e * e).sum(-1)).min()
+    tree = cKDTree(Y)
+    S = np.sort(tris, axis=1)
+    perms, tperms = [np.arange(n)], [np.arange(t)]
+    for A in _SQUARE_GROUP[1:]:
+        d, j = tree.query(Y @ A.T, distance_upper_bound=tol)
+        if not np.all(np.isfinite(d)) or np.unique(j).size != n:
+            continue
+        _, inv = np.unique(np.concatenate([S, np.sort(j[tris], axis=1)]), axis=0,
+                           return_inverse=True)
+        inv = inv.ravel()
+        if inv.max() + 1 != t:  # an image triangle is not in the mesh
+            continue
+        where = np.empty(t, np.int64)
+        where[inv[:t]] = np.arange(t)
+        perms.append(j)
+        tperms.append(where[inv[t:]])
+    return perms, tperms
+
+
+def _score(P, h, trial, X):
+    """Conditioning (smallest / largest singular value) of the scaled interpolation of
+    the stencil ``trial`` (6,), its still-open slots (< 0) left out."""
+    others = np.where(trial[3:] >= 0, trial[3:], trial[:3])
+    Qs, _ = _scaled_q(P, X[others], h)
+    open_ = trial[3:] < 0
+    if open_.any():
+        Qs = np.delete(Qs, 3 + np.nonzero(open_)[0], axis=0)
+    sv = np.linalg.svd(Qs, compute_uv=False)
+    return sv[-1] / sv[0]
+
+
+def _greedy_fill(P, h, row, cand1, cand2, X):
+    """Fill the open slots of one stencil ``row`` one at a time with the candidate (of the
+    first ring ``cand1``, else the second ``cand2`` too) that conditions it best; ties go
+    to the lowest node index."""
+    row = row.copy()
+    cand1, cand2 = set(cand1), set(cand2)
+    for slot in range(3, 6):
+        if row[slot] >= 0:
+            continue
+        best, best_s = -1, 0.0
+        for cand in (cand1, cand2):
+            for v in sorted(cand):
+                trial = row.copy()
+                trial[slot] = v
+                score = _score(P, h, trial, X)
+                if score > best_s * (1 + 1e-9):
+                    best, best_s = v, score
+            if best >= 0 and best_s > 1e-3:
+                break
+        if best < 0:
+            raise ValueError("mesh too small for the bending patch")
+        row[slot] = best
+        cand1.discard(best)
+        cand2.discard(best)
+    return row
+
+
+def _invariant_fill(P, h, row, pools, X, stab):
+    """Fill the k open slots of ``row`` with a node set invariant under the node maps
+    ``stab`` (the symmetries that map this triangle onto itself): unions of whole orbits
+    of candidates, best conditioned, from the first of the growing candidate ``pools``
+    that conditions it (as in :func:`_greedy_fill`)."""
+    slots = 3 + np.nonzero(row[3:] < 0)[0]
+    k = slots.size
+
+    def orbits(cands):
+        out, seen = [], set()
+        for v in sorted(cands):
+            if v in seen:
+                continue
+            orb = sorted({int(p[v]) for p in stab})
+            seen.update(orb)
+            if len(orb) <= k and set(orb) <= cands:
+                out.append(orb)
+        return out
+
+    def fills(units, need, i0=0):
+        if need == 0:
+            yield []
+            return
+        for i in range(i0, len(units)):
+            if len(units[i]) <= need:
+                for rest in fills(units, need - len(units[i]), i + 1):
+                    yield units[i] + rest
+
+    best, best_s = None, 0.0
+    for cands in pools:
+        for f in fills(orbits(cands), k):
+            trial = row.copy()
+            trial[slots] = f
+            score = _score(P, h, trial, X)
+            if score > best_s * (1 + 1e-9):
+                best, best_s = trial, score
+        if best is not None and best_s > 1e-3:
+            break
+    if best is None:
+        raise ValueError("mesh too small for the bending patch")
+    return best
+
+
+def patch_stencil(X: np.ndarray, tris: np.ndarray, tri_opp: np.ndarray):
+    """Host precompute of the 6-node stencils conn (t,6) and operators G (t,3,6).
+
+    ``[H11, H22, H12] = G_T @ x_patch``. Interior triangles use the three opposite
+    vertices; across a boundary edge the missing vertex is replaced by the nearby node (of
+    the triangles around T's vertices, then one ring further) that makes the
+    interpolation best conditioned.
+
+    The choice respects the symmetries of the mesh: the square symmetries (rotations by
+    multiples of 90 degrees, mirrors in the axes and diagonals, about the centre of the
+    bounding box) that map the mesh onto itself are found first; the stencil is chosen for
+    one triangle of each symmetry orbit (the lowest index) and mapped to the others, and a
+    triangle that a symmetry maps onto itself gets a substitute set that the symmetry maps
+    onto itself. The bending energy of a symmetric mesh is then exactly invariant under its
+    symmetries (for a material with the same symmetry); a best-conditioned choice with
+    ties broken by node index would not be.
     """
     n = X.shape[0]
     conn = np.concatenate([tris, np.where(tri_opp >= 0, tri_opp, -1)], axis=1)
@@ -89,35 +217,32 @@ def patch_stencil(X: np.ndarray, tris: np.ndarray, tri_opp: np.ndarray):
                     out.update(tris[tt].tolist())
             return out
 
+        perms, tperms = _mesh_symmetries(X, tris)
+        done = np.zeros(tris.shape[0], bool)
         for tt in bad:
-            used = [v for v in conn[tt] if v >= 0]
-            cand1 = ring(tris[tt]) - set(used)
-            cand2 = ring(cand1 | set(tris[tt].tolist())) - set(used) - cand1
-            for slot in range(3, 6):
-                if conn[tt, slot] >= 0:
-                    continue
-                best, best_s = -1, 0.0
-                for cand in (cand1, cand2):
-                    for v in sorted(cand):
-                        trial = conn[tt].copy()
-                        trial[slot] = v
-                        others = np.where(trial[3:] >= 0, trial[3:], trial[:3])
-                        # a missing slot still open: dummy at a far point, scored later
-                        Qs, _ = _scaled_q(P[tt], X[others], h[tt])
-                        open_ = trial[3:] < 0
-                        if open_.any():
-                            Qs = np.delete(Qs, 3 + np.nonzero(open_)[0], axis=0)
-                        sv = np.linalg.svd(Qs, compute_uv=False)
-                        score = sv[-1] / sv[0] if Qs.shape[0] == 6 else sv[-1] / sv[0]
-                        if score > best_s * (1 + 1e-9):
-                            best, best_s = v, score
-                    if best >= 0 and best_s > 1e-3:
-                        break
-                if best < 0:
-                    raise ValueError("mesh too small for the bending patch")
-                conn[tt, slot] = best
-                cand1.discard(best)
-                cand2.discard(best)
+            if done[tt]:
+                continue
+            used = {int(v) for v in conn[tt] if v >= 0}
+            cand1 = ring(tris[tt]) - used
+            cand2 = ring(cand1 | set(tris[tt].tolist())) - used - cand1
+            stab = [p for p, tp in zip(perms, tperms, strict=True) if tp[tt] == tt]
+            if len(stab) == 1:
+                row = _greedy_fill(P[tt], h[tt], conn[tt], cand1, cand2, X)
+            else:
+                # a symmetric choice may need a node on the mirror line: also offer the
+                # ring around the interior opposite vertices
+                cand3 = ring(used) - used - cand1 - cand2
+                pools = (cand1, cand1 | cand2, cand1 | cand2 | cand3)
+                row = _invariant_fill(P[tt], h[tt], conn[tt], pools, X, stab)
+            open_ = np.nonzero(conn[tt, 3:] < 0)[0]
+            for p, tp in zip(perms, tperms, strict=True):
+                t2 = tp[tt]
+                if not done[t2]:
+                    # slot 3 + i sits across the edge opposite vertex i: map it with that
+                    # vertex
+                    loc = np.nonzero(tris[t2][None, :] == p[tris[tt, open_]][:, None])[1]
+                    conn[t2, 3 + loc] = p[row[3 + open_]]
+                    done[t2] = True
     Qs, s = _scaled_q(P, X[conn[:, 3:]], h)
     Qi = np.linalg.inv(Qs) * s[:, :, None]
     M = Qi[:, 3:, 3:]
