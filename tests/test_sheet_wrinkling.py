@@ -106,6 +106,21 @@ def _check_scaling(runs: list, tol: float = 0.15) -> None:
             f"lambda ratio {r['lam'] / lam0:.3f} vs (D/D0)^1/4 = {expected:.3f}")
 
 
+def test_dominant_wavelength_of_synthetic_profiles():
+    """Estimator on enveloped sines of known wavelength (1e-3 white noise, flat tails) and on
+    a profile with too few wrinkles (error naming the count)."""
+    from jaxtex.errors import JaxtexError
+
+    rng = np.random.default_rng(3)
+    y = np.linspace(-0.05, 0.05, 401)
+    for lam, phase in [(0.008, 0.3), (0.0147, 1.9)]:
+        w = np.exp(-((y / 0.025) ** 2)) * np.sin(2 * np.pi * y / lam + phase)
+        got, n = dominant_wavelength(y, w + 1e-3 * rng.standard_normal(y.size))
+        assert abs(got / lam - 1.0) < 0.01 and n >= 4
+    with pytest.raises(JaxtexError, match="significant extrema"):
+        dominant_wavelength(y, np.exp(-((y / 0.01) ** 2)))
+
+
 def test_wrinkle_wavelength_factor_4_in_D():
     """Fast, coarser version (6-9 cells per wavelength): D0 and 4 D0; the wavelength ratio
     must be 4^(1/4) = 1.414 within 15 %, with wrinkles >> the imperfection."""
