@@ -75,25 +75,62 @@ def fold_metrics(x_mould_frame: np.ndarray, mould, element_m: float, threshold_m
     return {k: m[k] for k in keep}
 
 
+def centre_pinned_build_problem(build_problem):
+    """``build_problem`` whose Problem also holds the centre node's x and y (not z).
+
+    Warp holds the centre node at the sphere's pole; without that, a frictionless sheet
+    on a sphere is not stable (a 3 s BDF1 drape with a free centre slid off the ball).
+    The centre node's x, y are fixed Dirichlet DOFs (``Problem.with_dirichlet``), its z
+    rests on the pole through the contact, which is the same state at rest.
+    """
+
+    def pinned(mesh, **kw):
+        problem = build_problem(mesh, **kw)
+        X = np.asarray(mesh.X)
+        c = int(np.argmin(np.linalg.norm(X, axis=1)))
+        mask = np.zeros((mesh.n_nodes, 3), bool)
+        mask[c, :2] = True
+        return problem.with_dirichlet(mask)
+
+    return pinned
+
+
+def bdf1_speeds(states: np.ndarray, loads: np.ndarray, duration_s: float) -> list[float]:
+    """Largest node speed (m/s) of each BDF1 step, ``|x_k - x_{k-1}| / dt_k``."""
+    out = []
+    for k in range(1, len(states)):
+        dt = (loads[k] - loads[k - 1]) * duration_s
+        out.append(float(np.max(np.linalg.norm(states[k] - states[k - 1], axis=1)) / dt))
+    return out
+
+
 def run_jaxtex_side(mould, args) -> dict:
-    """jaxtex's quasi-static drape (``jaxtex.solve.drape.drape``) of the same sheet."""
+    """jaxtex's BDF1 drape (``jaxtex.solve.drape.drape``) of the same sheet, centre x-y held."""
     try:
-        from jaxtex.solve.drape import drape
+        import jaxtex.solve.drape as drape_mod
     except ImportError as e:
         return {"status": f"not available: {e}"}
     stiffness = {"a1111": peer_warp.A1111_N_PER_M, "a2222": peer_warp.A1111_N_PER_M,
                  "a1212": peer_warp.A1212_N_PER_M, "a1122": A1122_N_PER_M,
                  "d11": peer_warp.BENDING_N_M, "d22": peer_warp.BENDING_N_M,
                  "areal_density": peer_warp.AREAL_DENSITY_KG_M2}
+    original = drape_mod.build_problem
+    drape_mod.build_problem = centre_pinned_build_problem(original)
     t0 = time.perf_counter()
-    res = drape(stiffness, mould, side_m=args.side, element_m=args.element,
-                n_steps=args.jaxtex_steps, g=9.81, mu=0.0,
-                quasi_static=args.jaxtex_duration <= 0, duration_s=max(args.jaxtex_duration, 1e-9),
-                imperfection_m=args.imperfection, seed=0, progress=False, callback=_log_step,
-                mesh_pattern=args.mesh_pattern)
+    try:
+        res = drape_mod.drape(
+            stiffness, mould, side_m=args.side, element_m=args.element,
+            n_steps=args.jaxtex_steps, g=9.81, mu=0.0, quasi_static=False,
+            duration_s=args.jaxtex_duration, imperfection_m=args.imperfection, seed=0,
+            progress=False, callback=_log_step, mesh_pattern=args.mesh_pattern,
+            penalty_smoothing_m=args.jaxtex_smoothing, max_newton=args.jaxtex_max_newton)
+    finally:
+        drape_mod.build_problem = original
     total = time.perf_counter() - t0
     x = np.asarray(res.final)
     stats = res.step_stats
+    speeds = bdf1_speeds(np.asarray(res.states), np.asarray(res.loads), args.jaxtex_duration)
+    vmax = speeds[-1] if speeds else float("nan")
     return {
         "status": res.status,
         "positions": x,
@@ -102,10 +139,17 @@ def run_jaxtex_side(mould, args) -> dict:
         "compile_seconds": float(res.timings["compile_s"]),
         "total_seconds_with_setup": total,
         "steps": len(stats),
+        "dt_s": args.jaxtex_duration / args.jaxtex_steps,
+        "sim_time_s": float(res.loads[-1]) * args.jaxtex_duration if len(stats) else 0.0,
         "newton_iterations": int(sum(s["newton_iterations"] for s in stats)),
         "cutbacks": int(sum(s["cutbacks"] for s in stats)),
+        "max_speed_m_s": vmax,
+        "max_speed_per_step_m_s": speeds,
+        "rest_speed_m_s": args.rest_speed,
+        "at_rest": bool(vmax < args.rest_speed),
         "max_penetration_m": float(res.max_penetration_m[-1]) if len(stats) else None,
         "max_edge_strain": _max_edge_strain(np.asarray(res.x0), x, np.asarray(res.mesh.tris)),
+        "centre_node": "x, y held (Dirichlet), z free on the pole",
         "settings": {k: v for k, v in res.settings.items()
                      if k not in ("A_voigt_N_per_m", "D_voigt_N_m")},
         "n_triangles": int(res.mesh.n_tris),
@@ -148,9 +192,12 @@ def _plot(results: dict, path: Path, radius_m: float, centre_z_m: float) -> None
         ax.plot(radius_m * np.cos(th), radius_m * np.sin(th), "w--", lw=0.8)
         ax.set_aspect("equal")
         f = r.get("folds", {})
-        ax.set_title(f"{r['label']}: top view\nfolds {f.get('fold_count', '?')}, max amplitude "
-                     f"{1e3 * f.get('max_fold_amplitude_m', float('nan')):.1f} mm, "
-                     f"{r['seconds']:.1f} s")
+        rest = "at rest" if r.get("at_rest") else "NOT at rest"
+        ax.set_title(f"{r['label']}: top view, {r['seconds']:.0f} s wall\n"
+                     f"folds {f.get('fold_count', '?')}, max amplitude "
+                     f"{1e3 * f.get('max_fold_amplitude_m', float('nan')):.1f} mm; "
+                     f"{rest} (v_max {r.get('max_speed_m_s', float('nan')):.3f} m/s)",
+                     fontsize=9)
         ax.set_xlabel("x (m)")
         ax.set_ylabel("y (m)")
         fig.colorbar(pc, ax=ax, shrink=0.8, label="z (m)")
@@ -180,20 +227,30 @@ def main(argv=None) -> dict:
                     help="jaxtex.sheet.mesh.square_mesh pattern, used by both solvers")
     ap.add_argument("--radius", type=float, default=0.10, help="sphere radius (m)")
     ap.add_argument("--warp-dt", type=float, default=2e-3, help="Warp VBD time step (s)")
-    ap.add_argument("--warp-steps", type=int, default=1000, help="Warp VBD steps")
+    ap.add_argument("--warp-steps", type=int, default=2000,
+                    help="Warp VBD steps at most (stops earlier when at rest)")
     ap.add_argument("--warp-iterations", type=int, default=10, help="VBD sweeps per step")
     ap.add_argument("--warp-damping", type=float, default=5e-5,
                     help="Warp tri_kd (s); smaller values blew up on this stiff fabric")
     ap.add_argument("--reuse-warp", type=Path, default=None,
                     help="load the Warp side from a previous run's .npz instead of running it")
-    ap.add_argument("--warp-velocity-decay", type=float, default=0.99,
+    ap.add_argument("--warp-velocity-decay", type=float, default=0.98,
                     help="velocity factor after each Warp step (numerical damping to rest)")
+    ap.add_argument("--warp-late-damping", type=float, default=1e-5,
+                    help="Warp tri_kd (s) after --warp-late-after s (<0: keep --warp-damping)")
+    ap.add_argument("--warp-late-after", type=float, default=0.3,
+                    help="simulated time (s) at which Warp's tri_kd is lowered")
+    ap.add_argument("--rest-speed", type=float, default=0.01,
+                    help="at rest: largest node speed below this (m/s), both solvers")
     ap.add_argument("--stroke", type=float, default=0.01,
                     help="jaxtex: sphere rise over the load steps (m)")
-    ap.add_argument("--jaxtex-steps", type=int, default=20, help="jaxtex BDF1 (load) steps")
-    ap.add_argument("--jaxtex-duration", type=float, default=0.8,
-                    help="jaxtex BDF1 duration (s); <= 0: quasi-static (fails from flat "
-                         "under full gravity in one step)")
+    ap.add_argument("--jaxtex-steps", type=int, default=30, help="jaxtex BDF1 (load) steps")
+    ap.add_argument("--jaxtex-duration", type=float, default=3.0,
+                    help="jaxtex BDF1 duration (s)")
+    ap.add_argument("--jaxtex-smoothing", type=float, default=5e-4,
+                    help="jaxtex contact penalty smoothing (m)")
+    ap.add_argument("--jaxtex-max-newton", type=int, default=150,
+                    help="jaxtex Newton iterations per step at most")
     ap.add_argument("--reuse-jaxtex", type=Path, default=None,
                     help="load the jaxtex side from a previous run's .npz")
     ap.add_argument("--imperfection", type=float, default=2e-4,
@@ -226,7 +283,11 @@ def main(argv=None) -> dict:
             sphere_radius_m=R, vertices=verts, triangles=tris, dt_s=args.warp_dt,
             n_steps=args.warp_steps, iterations=args.warp_iterations, gap_m=0.0,
             damping_s=args.warp_damping, velocity_decay=args.warp_velocity_decay,
-            record_every=max(args.warp_steps // 20, 1),
+            record_every=25, rest_speed_m_s=args.rest_speed,
+            late_damping_s=None if args.warp_late_damping < 0 else args.warp_late_damping,
+            late_after_s=args.warp_late_after,
+            on_record=lambda k, v: print(f"  warp step {k}: max speed {v:.4f} m/s", flush=True)
+            if k % 250 == 0 else None,
         )
         w["positions"] = w["positions"] + shift
         w["max_edge_strain"] = _max_edge_strain(verts, w["positions"], tris)
@@ -263,13 +324,18 @@ def main(argv=None) -> dict:
                          "a1212_N_per_m": peer_warp.A1212_N_PER_M,
                          "bending_N_m": peer_warp.BENDING_N_M,
                          "areal_density_kg_m2": peer_warp.AREAL_DENSITY_KG_M2},
-            "gravity_m_s2": 9.81, "centre_node": "held at the sphere's pole",
+            "gravity_m_s2": 9.81, "friction": "none (mu = 0) on both",
+            "centre_node": "Warp: held at the sphere's pole; jaxtex: x, y held, z on the pole",
+            "rest_criterion": f"largest node speed < {args.rest_speed} m/s (Warp: its "
+                              "velocities, checked every 25 steps, the run stops there; "
+                              "jaxtex: BDF1 |x_k - x_(k-1)|/dt of the last step)",
             "fold_metric": "jaxtex.metrics.wrinkle_metrics, mould jaxtex.mold.sphere",
         },
         "warp": _jsonable(w),
         "warp_max_speed_history": w["history"],
         "jaxtex": _jsonable(j),
         "time_ratio_warp_over_jaxtex": ratio,
+        "both_at_rest": bool(w.get("at_rest")) and bool(j.get("at_rest")),
         "machine": {
             "cpu_count": os.cpu_count(), "platform": platform.platform(),
             "python": platform.python_version(),
@@ -293,8 +359,12 @@ def main(argv=None) -> dict:
     png = args.out.with_suffix(".png")
     _plot(results, png, R, -R + args.stroke)
 
-    rows = [("wall time (s)", "seconds", "{:.2f}"),
-            ("steps / iterations", "steps", "{}"),
+    rows = [("solve wall time (s)", "seconds", "{:.2f}"),
+            ("compile / warm-up (s)", "compile_seconds", "{:.2f}"),
+            ("time steps", "steps", "{}"),
+            ("simulated time (s)", "sim_time_s", "{:.2f}"),
+            ("final max node speed (m/s)", "max_speed_m_s", "{:.4f}"),
+            (f"at rest (< {args.rest_speed} m/s)", "at_rest", "{}"),
             ("fold count", ("folds", "fold_count"), "{}"),
             ("max fold amplitude (mm)", ("folds", "max_fold_amplitude_m"), "{:.2f}", 1e3),
             ("max penetration (mm)", "max_penetration_m", "{:.3f}", 1e3)]

@@ -184,6 +184,10 @@ def run_warp_sphere_drape(
     iterations: int = 10,
     velocity_decay: float = 1.0,
     record_every: int = 0,
+    rest_speed_m_s: float = 0.0,
+    late_damping_s: float | None = None,
+    late_after_s: float = 0.0,
+    on_record=None,
     device: str = "cpu",
     quiet: bool = True,
 ) -> dict:
@@ -194,14 +198,26 @@ def run_warp_sphere_drape(
     time step (s), ``iterations`` the VBD Gauss-Seidel sweeps per step; ``velocity_decay``
     multiplies all velocities after each step (1 = none) to reach rest sooner.
 
+    Rest criterion: with ``rest_speed_m_s`` > 0 and ``record_every`` > 0 the loop stops
+    early at the first check (every ``record_every`` steps) where the largest node speed
+    is below ``rest_speed_m_s``; ``at_rest`` in the result says whether that happened
+    within ``n_steps``. ``late_damping_s``: if given, ``tri_kd`` is switched to this
+    value after ``late_after_s`` of simulated time (a larger drag for the impact, a
+    smaller one so that the hanging skirt is not held back by VBD's drag on absolute
+    in-plane velocity). ``on_record(step, max_speed)`` is called at each check.
+
     Returns a dict: ``positions`` (n,3) final (m, float64), ``rest_vertices``,
     ``triangles``, ``seconds`` (wall time of the stepping loop, excluding kernel
-    compilation and model building), ``seconds_per_step``, ``steps``, ``dt_s``,
+    compilation and model building), ``compile_seconds`` (import, model building, kernel
+    compilation or cache load, one warm-up step), ``seconds_per_step``, ``steps`` (taken),
+    ``dt_s``,
     ``sim_time_s``, ``max_speed_m_s`` (final), ``max_penetration_m`` (into the sphere of
     ``sphere_radius_m``; the ground is not counted), ``max_edge_strain`` (final),
     ``params`` (the Warp parameters used), ``history`` (list of (step, max_speed) pairs
-    when ``record_every`` > 0) and ``finite`` (all positions finite).
+    when ``record_every`` > 0), ``finite`` (all positions finite), ``at_rest`` and
+    ``rest_speed_m_s`` (the criterion; None when not checked).
     """
+    t_setup = time.perf_counter()
     import warp as wp
     import warp.sim
     from warp.sim.model import PARTICLE_FLAG_ACTIVE
@@ -280,17 +296,35 @@ def run_warp_sphere_drape(
     w0, w1 = model.state(), model.state()
     step(w0, w1)
     wp.synchronize()
+    setup_seconds = time.perf_counter() - t_setup
 
     history = []
+    at_rest = False
+    late_step = None if late_damping_s is None else int(round(late_after_s / dt_s))
+    steps_done = 0
     t0 = time.perf_counter()
     for k in range(n_steps):
+        if late_step is not None and k == late_step:
+            mat = model.tri_materials.numpy()
+            mat[:, 2] = late_damping_s
+            model.tri_materials.assign(mat)
         step(s0, s1)
         s0, s1 = s1, s0
+        steps_done = k + 1
         if record_every and (k + 1) % record_every == 0:
             v = s0.particle_qd.numpy()
-            history.append((k + 1, float(np.max(np.linalg.norm(v, axis=1)))))
+            vmax = float(np.max(np.linalg.norm(v, axis=1)))
+            history.append((k + 1, vmax))
+            if on_record is not None:
+                on_record(k + 1, vmax)
+            if not np.isfinite(vmax):
+                break
+            if rest_speed_m_s > 0 and vmax < rest_speed_m_s:
+                at_rest = True
+                break
     wp.synchronize()
     seconds = time.perf_counter() - t0
+    n_steps = steps_done
 
     x = s0.particle_q.numpy().astype(np.float64)
     v = s0.particle_qd.numpy().astype(np.float64)
@@ -305,6 +339,7 @@ def run_warp_sphere_drape(
         "triangles": triangles,
         "seconds": seconds,
         "seconds_per_step": seconds / max(n_steps, 1),
+        "compile_seconds": setup_seconds,
         "steps": n_steps,
         "dt_s": dt_s,
         "iterations": iterations,
@@ -315,6 +350,10 @@ def run_warp_sphere_drape(
         "params": params,
         "history": history,
         "finite": bool(np.all(np.isfinite(x))),
+        "at_rest": at_rest if rest_speed_m_s > 0 else None,
+        "rest_speed_m_s": float(rest_speed_m_s) if rest_speed_m_s > 0 else None,
+        "late_damping_s": late_damping_s,
+        "late_after_s": float(late_after_s) if late_damping_s is not None else None,
         "n_vertices": int(len(vertices)),
         "n_triangles": int(len(triangles)),
         "warp_version": wp.__version__,

@@ -73,3 +73,46 @@ def test_warp_sheet_drapes_and_stays_on_or_above_the_sphere():
     assert np.all(drop > 0.02) and np.all(drop < 0.5 * 9.81 * 0.16**2 + 1e-3)
     # membrane nearly inextensible (a1111 = 8559 N/m under ~0.1 N/m of weight)
     assert r["max_edge_strain"] < 0.03
+
+
+def test_warp_rest_criterion_stops_at_the_first_check_below_the_speed():
+    pytest.importorskip("warp")
+    # 10 m/s is above any speed reached in 20 steps of 2 ms from rest
+    r = peer_warp.run_warp_sphere_drape(
+        side_m=0.30, element_m=0.30 / 6, n_steps=200, dt_s=2e-3, record_every=20,
+        rest_speed_m_s=10.0,
+    )
+    assert r["at_rest"] is True and r["steps"] == 20 and len(r["history"]) == 1
+    # after 0.04 s from rest the fastest (skirt) node falls at about g t = 0.39 m/s
+    assert 0.5 * 9.81 * 0.04 < r["max_speed_m_s"] < 1.5 * 9.81 * 0.04
+    # a criterion that cannot be met runs all steps and says so
+    r = peer_warp.run_warp_sphere_drape(
+        side_m=0.30, element_m=0.30 / 6, n_steps=40, dt_s=2e-3, record_every=20,
+        rest_speed_m_s=1e-9, late_damping_s=1e-5, late_after_s=0.04,
+    )
+    assert r["at_rest"] is False and r["steps"] == 40 and r["late_damping_s"] == 1e-5
+
+
+def test_bdf1_speeds_of_a_uniform_motion():
+    import bench_peer_sphere as b
+
+    x0 = np.random.default_rng(0).normal(size=(5, 3))
+    v = np.array([0.1, -0.2, 0.3])
+    loads = np.array([0.1, 0.2, 0.4, 0.5])  # a cut-back step of twice the size included
+    states = np.stack([x0 + v * 3.0 * t for t in loads])  # duration 3 s
+    np.testing.assert_allclose(b.bdf1_speeds(states, loads, 3.0),
+                               [np.linalg.norm(v)] * 3, rtol=1e-12)
+
+
+def test_centre_pin_holds_only_the_centre_node_in_plane():
+    import bench_peer_sphere as b
+
+    from jaxtex.sheet.mesh import square_mesh
+    from jaxtex.solve.drape import build_problem
+
+    mesh = square_mesh(0.2, 0.02, "diagonal")
+    p = b.centre_pinned_build_problem(build_problem)(mesh, g=9.81, friction=False)
+    fm = np.asarray(p.fixed_mask)
+    c = int(np.argmin(np.linalg.norm(np.asarray(mesh.X), axis=1)))
+    assert fm.sum() == 2 and fm[c, 0] and fm[c, 1] and not fm[c, 2]
+    np.testing.assert_allclose(np.asarray(mesh.X)[c], [0.0, 0.0], atol=1e-15)
