@@ -13,7 +13,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from jaxtex.mold import sphere
+from jaxtex.mold import punch_die, sphere
 from jaxtex.sheet import bending_energy, from_entries, rect_mesh, square_mesh
 from jaxtex.solve.drape import drape
 
@@ -171,3 +171,17 @@ def test_rotated_cut_rotates_the_drape():
     assert np.max(np.abs(_apply(x1, p, A) - x2)) < 1e-6 * scale
     # not a trivial pass: the anisotropic drape is not itself four-fold symmetric
     assert np.max(np.abs(_apply(x1, p, A) - x1)) > 1e-3 * scale
+
+
+@pytest.mark.slow
+def test_union_jack_punch_die_drape_has_square_symmetry():
+    # a small punch and die (3 mm elements: 841 nodes); ~50 s, so marked slow
+    mold = punch_die(punch_radius=0.03, die_radius=0.033, die_fillet=0.004, stroke=0.005)
+    res = drape(BAL, mold, **dict(KW, element_m=0.003, g=9.81))
+    assert res.completed
+    x = res.final
+    scale = np.max(np.abs(x - res.x0))
+    assert scale > 4e-3  # the punch pushed the centre down by its stroke
+    for name, A in SQUARE.items():
+        err = np.max(np.abs(_apply(x, _node_map(res.mesh, A), A) - x))
+        assert err < 1e-6 * scale, (name, err / scale)

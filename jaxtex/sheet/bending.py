@@ -80,22 +80,28 @@ def _mesh_symmetries(X: np.ndarray, tris: np.ndarray):
     Y = X - 0.5 * (X.min(axis=0) + X.max(axis=0))
     e = X[tris] - X[np.roll(tris, 1, axis=1)]
     tol = 1e-6 * np.sqrt((e * e).sum(-1)).min()
-    tree = cKDTree(Y)
-    S = np.sort(tris, axis=1)
     perms, tperms = [np.arange(n)], [np.arange(t)]
+    if n >= 2_000_000:  # the int64 keys below would overflow; no symmetry used
+        return perms, tperms
+    tree = cKDTree(Y)
+
+    def keys(T):  # one integer per triangle's vertex set
+        S = np.sort(T, axis=1)
+        return (S[:, 0] * n + S[:, 1]) * n + S[:, 2]
+
+    k0 = keys(tris)
+    order = np.argsort(k0)
+    ks = k0[order]
     for A in _SQUARE_GROUP[1:]:
         d, j = tree.query(Y @ A.T, distance_upper_bound=tol)
         if not np.all(np.isfinite(d)) or np.unique(j).size != n:
             continue
-        _, inv = np.unique(np.concatenate([S, np.sort(j[tris], axis=1)]), axis=0,
-                           return_inverse=True)
-        inv = inv.ravel()
-        if inv.max() + 1 != t:  # an image triangle is not in the mesh
+        k1 = keys(j[tris])
+        pos = np.minimum(np.searchsorted(ks, k1), t - 1)
+        if not np.array_equal(ks[pos], k1):  # an image triangle is not in the mesh
             continue
-        where = np.empty(t, np.int64)
-        where[inv[:t]] = np.arange(t)
         perms.append(j)
-        tperms.append(where[inv[t:]])
+        tperms.append(order[pos])
     return perms, tperms
 
 

@@ -155,13 +155,25 @@ def rect_mesh(width_m: float, height_m: float, element_m: float,
     triangles, all nodes of valence 6). It is centrally symmetric about the centre
     (x -> -x, y -> -y maps the mesh onto itself) though not mirror symmetric.
     ``pattern='union_jack'``: each cell split into 4 triangles by a centre node (4*nx*ny
-    triangles), symmetric under all square symmetries.
+    triangles), symmetric under all square symmetries; its bending energy is exactly
+    invariant under them (the boundary stencils are chosen per symmetry orbit, see
+    :func:`jaxtex.sheet.bending.patch_stencil`).
 
     Why diagonal by default: the bending element (6-node patch, exact for quadratic
-    surfaces) has a soft non-smooth mode on meshes mixing node valences 4 and 8: a
-    cantilever's linear tip deflection came out 1.31x (union jack) and 1.46x (alternating
-    diagonals) too large and did not converge under refinement, while on the uniform
-    diagonal mesh it converged (1.04, 1.018, 1.009 at 10, 5, 2.5 mm).
+    surfaces) is too soft on the union-jack mesh, and the error does not shrink under
+    refinement. The cause is interior, not the boundary: the mesh has two kinds of node
+    (corners and centres), and raising all centres by c above a smooth surface adds a
+    curvature -8 c / h^2 across the cell edge in every triangle's patch, which the
+    minimisation uses to cancel part of the true curvature. For a uniform curvature kappa
+    (and D11 = D22, D1122 = 0) the best c = kappa h^2 / 16 (cylinder) or kappa h^2 / 8
+    (sphere) lowers the energy to 3/4 or 1/2 (measured: relaxing the interior centres of a
+    square at 10 mm takes 14 % / 29 % off, growing towards 25 % / 50 % as the interior
+    share grows). Measured: a cantilever's tip deflection 1.08, 1.12, 1.14x the elastica
+    at 10, 5, 2.5 mm (diagonal: 1.026, 1.012, 1.005), a simply supported square plate's
+    centre deflection 1.75, 1.74, 1.73x Kirchhoff at 20, 10, 5 mm (diagonal: 1.007, 1.003,
+    1.001). (An earlier measurement found alternating diagonals, valences 4 and 8, 1.46x
+    too soft as well.) Prescribed smooth states (the cylinder tests) are exact to O(h^2)
+    on both patterns.
     """
     _check_size("width_m", width_m, element_m)
     _check_size("height_m", height_m, element_m)
