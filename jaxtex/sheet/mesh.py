@@ -163,7 +163,7 @@ def rect_mesh(width_m: float, height_m: float, element_m: float,
     surfaces) is too soft on the union-jack mesh, and the error does not shrink under
     refinement. The cause is interior, not the boundary: the mesh has two kinds of node
     (corners and centres), and raising all centres by c above a smooth surface adds a
-    curvature -8 c / h^2 across the cell edge in every triangle's patch, which the
+    curvature -8 c / h^2 along the cell edge in every triangle's patch, which the
     minimisation uses to cancel part of the true curvature. For a uniform curvature kappa
     (and D11 = D22, D1122 = 0) the best c = kappa h^2 / 16 (cylinder) or kappa h^2 / 8
     (sphere) lowers the energy to 3/4 or 1/2 (measured: relaxing the interior centres of a
