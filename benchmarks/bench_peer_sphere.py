@@ -3,22 +3,33 @@
 Both solvers drape the same square sheet (same triangles:
 ``jaxtex.sheet.mesh.square_mesh``, ``--mesh-pattern``, default uniform diagonal) of fabric
 sample A (a1111 = a2222 = 8559 N/m, a1212 = 311 N/m, bending D = 5e-6 N*m, 0.08 kg/m^2)
-over a rigid sphere under gravity. Warp holds the centre node at the sphere's pole and
-integrates in time (VBD, dt, Gauss-Seidel sweeps per step) towards rest; jaxtex runs its
-BDF1 drape (``jaxtex.solve.drape``, free centre node, the sphere rising ``--stroke``).
+over a rigid frictionless sphere under gravity, integrating in time from the flat sheet
+towards rest. Warp holds the centre node at the sphere's pole (VBD, ``--warp-dt``,
+``--warp-iterations`` Gauss-Seidel sweeps per step, membrane drag ``tri_kd`` and a
+velocity decay per step); jaxtex runs its BDF1 drape (``jaxtex.solve.drape.drape``,
+``--jaxtex-steps`` implicit steps over ``--jaxtex-duration``, the sphere rising
+``--stroke``) with the centre node's x and y held (z rests on the pole): with a free
+centre the frictionless sheet slides off the ball within 3 s.
+
+At rest: the largest node speed is below ``--rest-speed`` (m/s). Warp checks it every
+25 steps and stops there (else after ``--warp-steps``); jaxtex's speed is the BDF1
+backward difference of its last step. Both flags and final speeds are reported.
 Folds are counted on both results with the same metric,
 ``jaxtex.metrics.wrinkle_metrics`` with the same ``jaxtex.mold.sphere`` mould (Warp's
 result is translated into the mould frame).
 
 Run (needs the ``peers`` extra, ``pip install "warp-lang>=1.9,<1.10"``)::
 
-    python benchmarks/bench_peer_sphere.py                 # 8192 triangles (7 mm)
-    python benchmarks/bench_peer_sphere.py --element 0.02 --warp-steps 300   # quick
+    python benchmarks/bench_peer_sphere.py                 # 4232 triangles (9.8 mm)
+    python benchmarks/bench_peer_sphere.py --element 0.007 # 8192 triangles, slower
+    python benchmarks/bench_peer_sphere.py --side 0.2 --element 0.01 --warp-steps 100 \
+        --jaxtex-steps 5 --jaxtex-duration 0.5 --out /tmp/smoke.json   # smoke test, ~1 min
 
-Writes ``benchmarks/results/peer_sphere.json`` and ``benchmarks/results/peer_sphere.png``
-(height-coloured top view and side view of both results). Wall times are of the solve
-loops only (kernel compilation / jit warm-up excluded, reported separately), on a CPU
-shared with other processes (the load average is recorded).
+Writes ``benchmarks/results/peer_sphere.json``, ``.png`` (height-coloured top view and
+side view of both results) and ``.npz`` (final states). Wall times are of the solve
+loops only (Warp's kernel compilation and warm-up step, jaxtex's jit warm-up drape and
+compile step are excluded and reported separately), on a CPU shared with other
+processes (the load average is recorded).
 """
 
 from __future__ import annotations
@@ -115,15 +126,30 @@ def run_jaxtex_side(mould, args) -> dict:
                  "d11": peer_warp.BENDING_N_M, "d22": peer_warp.BENDING_N_M,
                  "areal_density": peer_warp.AREAL_DENSITY_KG_M2}
     original = drape_mod.build_problem
+    common = dict(g=9.81, mu=0.0, quasi_static=False, imperfection_m=args.imperfection,
+                  seed=0, progress=False, mesh_pattern=args.mesh_pattern,
+                  penalty_smoothing_m=args.jaxtex_smoothing)
+    warm = float("nan")
+    if args.jaxtex_warmup:
+        # jit warm-up on the same mesh (same shapes): one step, 10 Newton iterations, no
+        # cut-backs; drape's own compile_s covers only one Newton iteration's kernels
+        drape_mod.build_problem = centre_pinned_build_problem(original)
+        tw = time.perf_counter()
+        try:
+            drape_mod.drape(stiffness, mould, side_m=args.side, element_m=args.element,
+                            n_steps=1, duration_s=args.jaxtex_duration / args.jaxtex_steps,
+                            max_newton=10, max_cutbacks=0, **common)
+        finally:
+            drape_mod.build_problem = original
+        warm = time.perf_counter() - tw
+        print(f"  jaxtex jit warm-up: {warm:.1f} s", flush=True)
     drape_mod.build_problem = centre_pinned_build_problem(original)
     t0 = time.perf_counter()
     try:
         res = drape_mod.drape(
             stiffness, mould, side_m=args.side, element_m=args.element,
-            n_steps=args.jaxtex_steps, g=9.81, mu=0.0, quasi_static=False,
-            duration_s=args.jaxtex_duration, imperfection_m=args.imperfection, seed=0,
-            progress=False, callback=_log_step, mesh_pattern=args.mesh_pattern,
-            penalty_smoothing_m=args.jaxtex_smoothing, max_newton=args.jaxtex_max_newton)
+            n_steps=args.jaxtex_steps, duration_s=args.jaxtex_duration, callback=_log_step,
+            max_newton=args.jaxtex_max_newton, **common)
     finally:
         drape_mod.build_problem = original
     total = time.perf_counter() - t0
@@ -136,7 +162,10 @@ def run_jaxtex_side(mould, args) -> dict:
         "positions": x,
         "triangles": np.asarray(res.mesh.tris),
         "seconds": float(res.timings["solve_s"]),
-        "compile_seconds": float(res.timings["compile_s"]),
+        "compile_seconds": float(res.timings["compile_s"]) + (0.0 if warm != warm else warm),
+        "compile_seconds_parts": {"warmup_drape_s": warm,
+                                  "drape_compile_s": float(res.timings["compile_s"])},
+        "step_seconds": [float(st["seconds"]) for st in stats],
         "total_seconds_with_setup": total,
         "steps": len(stats),
         "dt_s": args.jaxtex_duration / args.jaxtex_steps,
@@ -145,6 +174,10 @@ def run_jaxtex_side(mould, args) -> dict:
         "cutbacks": int(sum(s["cutbacks"] for s in stats)),
         "max_speed_m_s": vmax,
         "max_speed_per_step_m_s": speeds,
+        "median_speed_m_s": float(np.median(np.linalg.norm(
+            np.asarray(res.states[-1]) - np.asarray(res.states[-2]), axis=1))
+            / ((res.loads[-1] - res.loads[-2]) * args.jaxtex_duration))
+        if len(stats) > 1 else float("nan"),
         "rest_speed_m_s": args.rest_speed,
         "at_rest": bool(vmax < args.rest_speed),
         "max_penetration_m": float(res.max_penetration_m[-1]) if len(stats) else None,
@@ -221,23 +254,26 @@ def _jsonable(d: dict) -> dict:
 def main(argv=None) -> dict:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--side", type=float, default=0.45, help="sheet side (m)")
-    ap.add_argument("--element", type=float, default=0.45 / 64,
-                    help="grid cell size (m); 0.45/64 with 'diagonal' gives 8192 triangles")
+    ap.add_argument("--element", type=float, default=0.45 / 46,
+                    help="grid cell size (m); 0.45/46 with 'diagonal' gives 4232 triangles, "
+                         "0.45/64 8192 (use an even number of cells: a node at the centre)")
     ap.add_argument("--mesh-pattern", default="diagonal", choices=["diagonal", "union_jack"],
                     help="jaxtex.sheet.mesh.square_mesh pattern, used by both solvers")
     ap.add_argument("--radius", type=float, default=0.10, help="sphere radius (m)")
     ap.add_argument("--warp-dt", type=float, default=2e-3, help="Warp VBD time step (s)")
-    ap.add_argument("--warp-steps", type=int, default=2000,
+    ap.add_argument("--warp-steps", type=int, default=1500,
                     help="Warp VBD steps at most (stops earlier when at rest)")
     ap.add_argument("--warp-iterations", type=int, default=10, help="VBD sweeps per step")
     ap.add_argument("--warp-damping", type=float, default=5e-5,
                     help="Warp tri_kd (s); smaller values blew up on this stiff fabric")
     ap.add_argument("--reuse-warp", type=Path, default=None,
                     help="load the Warp side from a previous run's .npz instead of running it")
-    ap.add_argument("--warp-velocity-decay", type=float, default=0.98,
-                    help="velocity factor after each Warp step (numerical damping to rest)")
-    ap.add_argument("--warp-late-damping", type=float, default=1e-5,
-                    help="Warp tri_kd (s) after --warp-late-after s (<0: keep --warp-damping)")
+    ap.add_argument("--warp-velocity-decay", type=float, default=0.99,
+                    help="velocity factor after each Warp step (numerical damping to rest; "
+                         "0.98 and 0.95 did not bring the largest speed below 0.05 m/s)")
+    ap.add_argument("--warp-late-damping", type=float, default=-1.0,
+                    help="Warp tri_kd (s) after --warp-late-after s (<0: keep --warp-damping;"
+                         " 1e-5 after 0.3 s blew up on 2048 triangles)")
     ap.add_argument("--warp-late-after", type=float, default=0.3,
                     help="simulated time (s) at which Warp's tri_kd is lowered")
     ap.add_argument("--rest-speed", type=float, default=0.01,
@@ -256,6 +292,8 @@ def main(argv=None) -> dict:
     ap.add_argument("--imperfection", type=float, default=2e-4,
                     help="jaxtex seeded imperfection amplitude (m)")
     ap.add_argument("--fold-threshold", type=float, default=1e-3, help="fold threshold (m)")
+    ap.add_argument("--no-jaxtex-warmup", dest="jaxtex_warmup", action="store_false",
+                    help="skip jaxtex's untimed jit warm-up drape (1 step) on the same mesh")
     ap.add_argument("--skip-jaxtex", action="store_true")
     ap.add_argument("--skip-warp", action="store_true")
     ap.add_argument("--note", default="", help="free text stored in the JSON")
@@ -364,12 +402,13 @@ def main(argv=None) -> dict:
             ("time steps", "steps", "{}"),
             ("simulated time (s)", "sim_time_s", "{:.2f}"),
             ("final max node speed (m/s)", "max_speed_m_s", "{:.4f}"),
+            ("final median node speed (m/s)", "median_speed_m_s", "{:.4f}"),
             (f"at rest (< {args.rest_speed} m/s)", "at_rest", "{}"),
             ("fold count", ("folds", "fold_count"), "{}"),
             ("max fold amplitude (mm)", ("folds", "max_fold_amplitude_m"), "{:.2f}", 1e3),
             ("max penetration (mm)", "max_penetration_m", "{:.3f}", 1e3)]
     print(f"sheet {args.side} m, {len(tris)} triangles, sphere R = {R} m")
-    print(f"{'':28s}{'jaxtex':>16s}{'Warp VBD':>16s}")
+    print(f"{'':30s}{'jaxtex':>14s}{'Warp VBD':>14s}")
     for row in rows:
         label, key, fmt = row[:3]
         scale = row[3] if len(row) > 3 else 1.0
@@ -379,7 +418,7 @@ def main(argv=None) -> dict:
             if isinstance(v, float):
                 v = v * scale
             cells.append(fmt.format(v) if v is not None else "-")
-        print(f"{label:28s}{cells[0]:>16s}{cells[1]:>16s}")
+        print(f"{label:30s}{cells[0]:>14s}{cells[1]:>14s}")
     print(f"time ratio Warp/jaxtex: {ratio:.2f}" if ratio else
           f"time ratio: n/a (jaxtex: {j.get('status')})")
     print(f"wrote {args.out}, {png} and {args.out.with_suffix('.npz')}")

@@ -29,6 +29,8 @@ Material mapping (fabric -> Warp VBD parameters), documented in :func:`warp_clot
   converge, and at dt = 2 ms runs with tri_kd = 0, 1e-6 and 1e-5 s blew up (strains
   > 100 %); 3e-5 and 5e-5 s stayed stable (measured on 2k-triangle meshes, 1.6 s
   simulated); 1e-4 s is stable but freezes the sheet into a tent. Default 5e-5 s.
+  Lowering it to 1e-5 s after the first 0.3 s (``late_damping_s``) also blew up (2048
+  triangles, at about 1.8 s simulated, strains > 200 %).
 * Bending: Warp's hinge energy per interior edge is ``1/2 edge_ke |e| (theta - theta0)^2``
   (``evaluate_dihedral_angle_based_bending_force_hessian``: the force carries the rest
   edge length). One uniform ``edge_ke`` (N*m/m = N) is calibrated on the actual mesh so
@@ -345,6 +347,7 @@ def run_warp_sphere_drape(
         "iterations": iterations,
         "sim_time_s": n_steps * dt_s,
         "max_speed_m_s": float(np.max(np.linalg.norm(v, axis=1))),
+        "median_speed_m_s": float(np.median(np.linalg.norm(v, axis=1))),
         "max_penetration_m": float(max(np.max(pen), 0.0)),
         "max_edge_strain": float(np.max(np.abs(l1 / l0 - 1.0))),
         "params": params,
