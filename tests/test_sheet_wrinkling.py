@@ -146,7 +146,13 @@ def test_wrinkle_wavelength_set_by_bending_across_the_wrinkles():
 @pytest.mark.slow
 def test_wrinkle_wavelength_scales_as_D_quarter_over_a_decade():
     """D0, sqrt(10) D0, 10 D0 on a 40 x 80 cell mesh (6-12 cells per wavelength): every
-    wavelength ratio within 15 % of (D/D0)^(1/4)."""
+    wavelength ratio within 15 % of (D/D0)^(1/4).
+
+    Measured: 7.83, 10.82, 14.70 mm, ratios 1.382 / 1.876 vs 1.334 / 1.778, fitted exponent
+    0.273 (seeds 1, 2: 0.276, 0.275); on 40 x 120 cells 0.266 (8.02, 10.92, 14.80 mm); the
+    decade below (D0/10 .. D0, 40 x 160 cells, 10-23 extrema) also gives 0.275, so the
+    excess over 0.25 is not the closeness to the wrinkling threshold of the stiffest case.
+    """
     runs = [_stretched_sheet(r, nx=40, ny=80) for r in (1e-8, 10**-7.5, 1e-7)]
     _report(runs)
     _check_scaling(runs)

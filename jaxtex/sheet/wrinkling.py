@@ -12,9 +12,11 @@ B (N*m) is the bending stiffness for curvature across the wrinkles: with the wri
 ``w = f(x) sin(2 pi y / lambda)`` the curvature is ``K22 = w_,yy``, so B is the Voigt entry
 ``D[1, 1]`` (``d22``) in the sheet's [11, 22, 2*12] convention with axis 1 along the stretch.
 For an isotropic plate with thickness t, modulus E, Poisson ratio nu and strain gamma
-(B = E t^3 / (12 (1 - nu^2)), T = E t gamma) the paper's formula
-``lambda = (2 pi L t)^(1/2) / (3 (1 - nu^2) gamma)^(1/4)`` is the law above with
-``C = 2 sqrt(pi) ~ 3.54`` (:data:`CERDA_MAHADEVAN_C`).
+(B = E t^3 / (12 (1 - nu^2)), T = E t gamma) the paper's formula as usually quoted,
+``lambda = (2 pi L t)^(1/2) / (3 (1 - nu^2) gamma)^(1/4)``, is the law above with
+``C = 2 sqrt(pi) ~ 3.54`` (:data:`CERDA_MAHADEVAN_C`). The scaling is the robust part:
+the prefactor depends on the assumed wrinkle shape along x, and simulations of clamped
+sheets give smaller values (jaxtex's sheet: C ~ 2.7-2.9, tests/test_sheet_wrinkling.py).
 """
 
 from __future__ import annotations
