@@ -73,9 +73,8 @@ def test_central_symmetry(sym_run):
 
 def test_diagonal_mirror_symmetry(sym_run):
     # the default mesh is also symmetric under the mirror x <-> y (its cells are all split
-    # along that diagonal); the balanced fabric's drape must be too. (H2's union-jack mesh
-    # would add 90-degree rotations, but its boundary bending stencils are not
-    # rotation-invariant: E_bend(R x) differs from E_bend(x) by 0.2 %.)
+    # along that diagonal); the balanced fabric's drape must be too. (The four-fold
+    # symmetry is tested on the union-jack mesh in tests/test_sheet_symmetry.py.)
     X = np.asarray(sym_run.mesh.X)
     x = sym_run.final
     sw = _node_map(X, lambda P: P[:, ::-1])

@@ -430,6 +430,7 @@ def drape(
     newton_callback: Callable[[dict], Any] | None = None,
     mesh_pattern: str = "diagonal",
     predictor: str = "secant",
+    hessian: str = "auto",
 ) -> DrapeResult:
     """Drape a square specimen into ``mold`` (default the seed's punch and die).
 
@@ -564,7 +565,7 @@ def drape(
                              secant=predictor == "secant")
                 res = newton_drape(problem, xs, params, load, gtol=gtol,
                                    max_iter=max_newton, max_step=mstep,
-                                   callback=newton_callback)
+                                   callback=newton_callback, hessian=hessian)
                 sec = time.perf_counter() - t1
                 if res.converged and np.all(np.isfinite(res.x)):
                     break
@@ -581,6 +582,8 @@ def drape(
                                "nrm_prev": nrm_prev, "dt": dt_k})
             v_new = (x - x_prev) / dt_k if dt_k else np.zeros_like(x)
             st = dict(t=float(t_try), newton_iterations=int(res.iterations),
+                      factorizations=int(res.factorizations),
+                      failed_line_searches=int(res.failed_line_searches),
                       residual=float(res.residual_norm), cutbacks=cut, seconds=sec,
                       converged=bool(res.converged), message=res.message,
                       energy_J=float(res.energy))

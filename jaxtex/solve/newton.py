@@ -78,6 +78,8 @@ class StepResult:
     residuals: list = field(default_factory=list)
     time_s: float = 0.0
     projected_iterations: int = 0
+    factorizations: int = 0
+    failed_line_searches: int = 0
 
 
 def _inertia_energy(x, c, xhat):
@@ -170,6 +172,7 @@ def minimize(energy_fn: Problem | Callable, x0, params, *, fixed_mask=None,
     solver = red.solver()
     hess_cache: dict = {}
     n_projected = 0
+    stats = {"factor": 0, "ls_fail": 0}
     skip_exact, skip_next = 0, 2
 
     def energy(y):
@@ -187,6 +190,7 @@ def minimize(energy_fn: Problem | Callable, x0, params, *, fixed_mask=None,
         while mu_k <= opts.max_regularization:
             data = K.data.copy()
             data[red.diag_pos] += mu_k * dscale
+            stats["factor"] += 1
             if solver.factor(data):
                 dx = -solver.solve(g)
                 big = float(np.max(np.abs(dx)))
@@ -241,6 +245,7 @@ def minimize(energy_fn: Problem | Callable, x0, params, *, fixed_mask=None,
                 dx, slope, mu_k = d
                 step = line_search(dx, slope)
                 if step is None:
+                    stats["ls_fail"] += 1
                     if mode == "auto" and kind == "exact":
                         break
                     mu_start = max(mu_k * 100.0, 1e-8)
@@ -287,4 +292,5 @@ def minimize(energy_fn: Problem | Callable, x0, params, *, fixed_mask=None,
             break
     return StepResult(x=x, converged=converged, iterations=it, residual_norm=residuals[-1],
                       energy=E, message=msg, energies=energies, residuals=residuals,
-                      time_s=time.perf_counter() - t0, projected_iterations=n_projected)
+                      time_s=time.perf_counter() - t0, projected_iterations=n_projected,
+                      factorizations=stats["factor"], failed_line_searches=stats["ls_fail"])
