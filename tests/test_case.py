@@ -1,4 +1,5 @@
-"""case.toml reader: the spec's example parses exactly; every mistake is one named line."""
+"""case.toml reader (the only one): the spec's example parses exactly, drape and shear frame;
+every mistake is one line naming file and key; no silent default for a required key."""
 
 import pytest
 
@@ -55,12 +56,54 @@ def test_spec_example(tmp_path):
     assert read_case(tmp_path).mold.blank_holder_pressure == 0.0
 
 
+SHEAR_EXAMPLE = (SPEC_EXAMPLE.replace('test = "drape"', 'test = "shear_frame"').split("[mold]")[0]
+                 + '[frame]\nside = 0.400\nfabric_side = 0.350\n'
+                 '[measurement]\ncurve = "shear.csv"\n')
+
+
 def test_shear_frame_case(tmp_path):
-    text = SPEC_EXAMPLE.replace('test = "drape"', 'test = "shear_frame"')
-    text = text.split("[mold]")[0] + '[frame]\nside = 0.4\nfabric_side = 0.4\n' \
-        '[measurement]\ncurve = "shear.csv"\n'
-    c = read_case(_write(tmp_path, text))
-    assert c.frame.side == 0.4 and c.curve.endswith("shear.csv") and c.mold is None
+    c = read_case(_write(tmp_path, SHEAR_EXAMPLE))
+    assert (c.test, c.frame.side, c.frame.fabric_side) == ("shear_frame", 0.4, 0.35)
+    assert c.curve == str(tmp_path / "shear.csv") and c.mold is None and c.scan is None
+    assert (c.side, c.cut_angle_deg) == (0.45, 0.0)
+    assert c.fabric.a1212 == 311.2 and c.fabric.from_preset == ()
+
+
+@pytest.mark.parametrize(
+    "key, line",
+    [("[frame] fabric_side", "fabric_side = 0.350\n"),  # no default to the frame side
+     ("[frame] side", "side = 0.400\n"),
+     ("[measurement] curve", 'curve = "shear.csv"\n'),
+     ("[specimen] side", "side = 0.450\n"),
+     ("[specimen] cut_angle_deg", "cut_angle_deg = 0.0\n"),
+     ("[specimen]", "[specimen]\nside = 0.450\ncut_angle_deg = 0.0\n"),
+     ("[frame]", "[frame]\nside = 0.400\nfabric_side = 0.350\n"),
+     ("[fabric] a1212", "a1212 = 311.2\n"),
+     ("[fabric] bending", "bending = [5.0e-6, 5.0e-6]\n"),
+     ("name", 'name = "drape_A_01"\n')],
+)
+def test_shear_frame_missing_required_key(tmp_path, key, line):
+    assert SHEAR_EXAMPLE.count(line) == 1
+    f = _write(tmp_path, SHEAR_EXAMPLE.replace(line, ""))
+    with pytest.raises(JaxtexError) as ei:
+        read_case(f)
+    msg = str(ei.value)
+    assert msg.startswith(f"{f}: {key}:") and "missing required" in msg and "\n" not in msg
+
+
+@pytest.mark.parametrize(
+    "old, new, where",
+    [("fabric_side = 0.350", "fabric_side = 0.401", "[frame] fabric_side"),
+     ("fabric_side = 0.350", "fabric_side = 0.0", "[frame] fabric_side"),
+     ('curve = "shear.csv"', 'curve = "shear.csv"\nscan = "scan.ply"', "[measurement] scan"),
+     ("[frame]", '[mold]\ntype = "punch_die"\n[frame]', "[mold]"),
+     ("[fabric]\n", '[fabric]\npreset = "Q"\n', "[fabric] preset")],  # checked if complete
+)
+def test_shear_frame_bad_values(tmp_path, old, new, where):
+    f = _write(tmp_path, SHEAR_EXAMPLE.replace(old, new))
+    with pytest.raises(JaxtexError) as ei:
+        read_case(f)
+    assert str(ei.value).startswith(f"{f}: {where}:") and "\n" not in str(ei.value)
 
 
 @pytest.mark.parametrize(
@@ -117,3 +160,21 @@ def test_preset_fills_missing_fabric_values(tmp_path):
     c = read_case(_write(tmp_path, text))
     assert c.fabric.a1111 == 8559.0  # given values win
     assert c.fabric.from_preset == ("a1212",) and c.fabric.a1212 > 0
+
+
+def test_preset_fills_a_shear_frame_case(tmp_path):
+    """preset = "A" with every [fabric] value but the density missing: the filled A entries
+    are sample A's published homogenised ones (jaxtex/data/fabrics.toml [reference]);
+    the given areal density wins."""
+    pytest.importorskip("jaxtex.fabric", reason="needs jaxtex.fabric")
+    from jaxtex.fabric.presets import reference_A
+
+    fab = SHEAR_EXAMPLE[SHEAR_EXAMPLE.index("[fabric]"):SHEAR_EXAMPLE.index("[specimen]")]
+    text = SHEAR_EXAMPLE.replace(fab, '[fabric]\npreset = "A"\nareal_density = 0.5\n\n')
+    c = read_case(_write(tmp_path, text))
+    assert c.fabric.preset == "A" and c.fabric.areal_density == 0.5
+    assert set(c.fabric.from_preset) == {"a1111", "a2222", "a1212", "a1122", "bending"}
+    ref = reference_A()
+    for k in ("a1111", "a2222", "a1212", "a1122"):
+        assert getattr(c.fabric, k) == pytest.approx(ref[f"{k}_N_per_m"], rel=1e-3), k
+    assert c.fabric.d11 > 0 and c.fabric.d22 > 0

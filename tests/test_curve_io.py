@@ -1,17 +1,21 @@
-"""shear.csv reader/writer and shear-frame measurement cases: round trip and bad input."""
+"""shear.csv reader/writer and the curve of a shear-frame case: round trip and bad input."""
+
+import json
 
 import numpy as np
 import pytest
 
 from jaxtex.cli import main
 from jaxtex.errors import JaxtexError
+from jaxtex.io.case import read_case
 from jaxtex.io.curve import (
     parse_shear_csv,
     read_cao2008_band,
-    read_shear_case,
+    read_case_curve,
     read_shear_csv,
     write_shear_csv,
 )
+from tests.test_case import SHEAR_EXAMPLE, SPEC_EXAMPLE
 
 GOOD = "displacement_m,force_N\n0,0\n0.001,1.5\n0.002,2.5\n0.004,3.0\n0.008,4.5\n"
 
@@ -48,19 +52,58 @@ def test_bad_csv_one_line_naming_the_row(text, where):
     assert "\n" not in msg
 
 
-def test_case_reader_and_errors(tmp_path):
-    (tmp_path / "shear.csv").write_text(GOOD)
-    toml = ('name = "pf1"\ntest = "shear_frame"\n[fabric]\npreset = "B"\n'
-            '[frame]\nside = 0.3\nfabric_side = 0.25\n[measurement]\ncurve = "shear.csv"\n')
+def _case(tmp_path, toml=SHEAR_EXAMPLE, csv=GOOD):
     (tmp_path / "case.toml").write_text(toml)
-    case = read_shear_case(tmp_path)
-    assert (case.name, case.frame_side, case.fabric_side, len(case.curve)) == ("pf1", 0.3, 0.25, 5)
-    (tmp_path / "case.toml").write_text(toml.replace("side = 0.3\n", ""))
-    with pytest.raises(JaxtexError, match=r"\[frame\]: missing required key 'side'"):
-        read_shear_case(tmp_path)
-    (tmp_path / "case.toml").write_text(toml.replace('"shear_frame"', '"drape"'))
-    with pytest.raises(JaxtexError, match="expected \"shear_frame\""):
-        read_shear_case(tmp_path)
+    if csv is not None:
+        (tmp_path / "shear.csv").write_text(csv)
+    return tmp_path
+
+
+def test_curve_of_a_case(tmp_path):
+    case = read_case(_case(tmp_path))
+    curve = read_case_curve(case)
+    assert len(curve) == 5 and curve.source == str(tmp_path / "shear.csv")
+    np.testing.assert_allclose(curve.force_N, [0, 1.5, 2.5, 3.0, 4.5])
+
+
+def test_curve_of_a_case_errors(tmp_path):
+    toml = str(tmp_path / "case.toml")
+    with pytest.raises(JaxtexError, match=r'test: expected "shear_frame".*got \'drape\''):
+        read_case_curve(read_case(_case(tmp_path, SPEC_EXAMPLE)))
+    (tmp_path / "shear.csv").unlink()
+    with pytest.raises(JaxtexError) as e:
+        read_case_curve(read_case(_case(tmp_path, csv=None)))
+    assert str(e.value).startswith(f"{toml}: [measurement] curve: file ")
+    with pytest.raises(JaxtexError, match="shear.csv line 4: force_N 'x'"):
+        read_case_curve(read_case(_case(tmp_path, csv=GOOD.replace("0.002,2.5", "0.002,x"))))
+
+
+def test_cli_case_missing_fabric_side_exit_2(tmp_path, capsys):
+    """The old reader defaulted [frame] fabric_side to the frame side; now it is required."""
+    _case(tmp_path, SHEAR_EXAMPLE.replace("fabric_side = 0.350\n", ""))
+    for cmd in (["calibrate", "--case", str(tmp_path), "--sample", "B"],
+                ["shear-frame", "--case", str(tmp_path), "--fast"]):
+        rc = main(cmd)
+        err = capsys.readouterr().err
+        assert rc == 2 and err.count("\n") == 1, (cmd, err)
+        assert f"{tmp_path / 'case.toml'}: [frame] fabric_side: missing required key" in err
+
+
+def test_cli_shear_frame_case_uses_fabric_side(tmp_path, capsys):
+    """Fast path: F = f(gamma) * 2 cos(gamma) * Lf^2 / L (Cao 2008 normalisation), so at
+    fixed frame side the force scales with the fabric side squared: (0.2/0.4)^2 = 1/4."""
+    fmax = {}
+    for lf in ("0.400", "0.200"):
+        _case(tmp_path, SHEAR_EXAMPLE.replace("fabric_side = 0.350", f"fabric_side = {lf}"))
+        assert main(["shear-frame", "--case", str(tmp_path), "--fast", "--json"]) == 0
+        out = json.loads(capsys.readouterr().out)
+        assert out["input"]["a1212"] == 311.2 and out["input"]["d11"] == 5e-6  # the case's
+        fmax[lf] = out["force_max_N"]
+    assert fmax["0.200"] / fmax["0.400"] == pytest.approx(0.25, rel=1e-9)
+    _case(tmp_path, SHEAR_EXAMPLE.replace("cut_angle_deg = 0.0", "cut_angle_deg = 5.0"))
+    assert main(["shear-frame", "--case", str(tmp_path), "--fast"]) == 2
+    err = capsys.readouterr().err
+    assert "[specimen] cut_angle_deg: expected 0" in err and err.count("\n") == 1
 
 
 def test_cao_band_units():

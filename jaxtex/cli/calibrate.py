@@ -34,7 +34,9 @@ def register(sub) -> None:
 
 
 def run(args) -> int:
-    from jaxtex.io.curve import read_shear_case, read_shear_csv
+    from jaxtex.cli.shear_frame import require_aligned
+    from jaxtex.io.case import read_case
+    from jaxtex.io.curve import read_case_curve, read_shear_csv
     from optimize.calibrate_friction import calibrate, target_from_curve
 
     if args.plot:
@@ -42,10 +44,12 @@ def run(args) -> int:
     if bool(args.curve) == bool(args.case):
         raise JaxtexError("give exactly one of --curve shear.csv or --case DIR")
     if args.case:
-        case = read_shear_case(args.case)
-        curve, L, Lf = case.curve, case.frame_side, case.fabric_side
-        if "preset" in case.fabric and not args.sample and not args.fabric:
-            args.sample = [str(case.fabric["preset"])]
+        case = read_case(args.case)
+        curve = read_case_curve(case)
+        require_aligned(case)
+        L, Lf = case.frame.side, case.frame.fabric_side
+        if case.fabric.preset and not args.sample and not args.fabric:
+            args.sample = [case.fabric.preset]
     else:
         curve, L, Lf = read_shear_csv(args.curve), 0.4, None
     if args.frame_side:

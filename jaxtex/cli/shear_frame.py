@@ -39,16 +39,28 @@ def _pair(name, text):
     return [c.number(name, v) for v in parts]
 
 
+def require_aligned(case) -> None:
+    """The shear-frame models put the yarns along the bars: a case with a nonzero
+    ``[specimen] cut_angle_deg`` is refused rather than silently simulated at 0."""
+    if case.cut_angle_deg != 0.0:
+        raise JaxtexError(f"{case.path}: [specimen] cut_angle_deg: expected 0 (the shear-frame "
+                          f"model has yarns along the bars; misalignment is not modelled), "
+                          f"got {case.cut_angle_deg!r}")
+
+
 def material_from_args(args):
     """(ShearLaw, SheetProperties, info dict, case or None) from the CLI options."""
-    from jaxtex.io.curve import read_shear_case
+    from jaxtex.io.case import read_case
+    from jaxtex.io.curve import read_case_curve
     from jaxtex.solve.shear_frame import SheetProperties
     from jaxtex.unitcell import shear as sl
 
-    case = read_shear_case(args.case) if getattr(args, "case", None) else None
-    cf = dict(case.fabric) if case else {}
-    if case and "preset" in cf and not args.sample:
-        args.sample = [str(cf["preset"])]
+    case = read_case(args.case) if getattr(args, "case", None) else None
+    if case is not None:
+        read_case_curve(case)  # test = "shear_frame" and a valid measured curve
+        require_aligned(case)
+    if case and case.fabric.preset and not args.sample:
+        args.sample = [case.fabric.preset]
     fabric = None
     entries = {}
     if args.sample or args.fabric:
@@ -66,15 +78,8 @@ def material_from_args(args):
         info = {"fabric": name}
     else:
         info = {"fabric": "explicit"}
-    where = f"{case.path}/case.toml [fabric]" if case else ""
-    for k in ("a1111", "a2222", "a1212", "a1122", "areal_density"):
-        if k in cf:
-            entries[k] = c.number(f"{where} {k}", cf[k], allow_zero=(k == "a1122"))
-    if "bending" in cf:
-        b = cf["bending"]
-        if not (isinstance(b, list) and len(b) == 2):
-            raise JaxtexError(f"{where} bending must be [d11, d22] in N*m, got {b!r}")
-        entries["d11"], entries["d22"] = (c.number(f"{where} bending", v) for v in b)
+    if case is not None:  # read_case validated every [fabric] value (preset-filled ones too)
+        entries.update(case.fabric.as_dict())
     for k in ("a1212", "a1111", "a2222"):
         if getattr(args, k, None) is not None:
             entries[k] = c.number(f"--{k}", getattr(args, k), unit="N/m")
@@ -133,18 +138,25 @@ def run(args) -> int:
             c.writable(f"--{opt}", getattr(args, opt))
     law, props, info, case = material_from_args(args)
     L = c.number("--frame-side", args.frame_side, unit="m")
-    if case is not None and args.frame_side == "0.4":
-        L = case.frame_side
+    Lf = None
+    if case is not None:
+        Lf = case.frame.fabric_side
+        if args.frame_side == "0.4":
+            L = case.frame.side
     gmax = c.number("--gamma-max", args.gamma_max, unit="deg")
     if args.fast or props is None:
         if not args.fast:
             info["note"] = "no membrane/bending stiffness given: fast path only"
-        res = sf.shear_frame_fast(law, frame_side=L, gamma_max_deg=gmax)
+        res = sf.shear_frame_fast(law, frame_side=L, fabric_side=Lf, gamma_max_deg=gmax)
         summary = {"path": res.path, "gamma_max_deg": gmax,
                    "force_max_N": float(np.max(res.force_N)),
                    "locking_angle_deg": math.degrees(res.locking_angle_rad),
                    "not_modelled": res.not_modelled}
     else:
+        if Lf is not None and abs(Lf - L) > 1e-9 * L:
+            raise JaxtexError(f"{case.path}: [frame] fabric_side: the 3-D sheet path clamps a "
+                              f"specimen as large as the frame ({L:g} m), got {Lf:g} m; "
+                              f"use --fast for a smaller specimen")
         n_steps = c.integer("--steps", args.steps, minimum=2)
         gam = np.linspace(0, math.radians(gmax), n_steps + 1)
         keep = ()

@@ -1,23 +1,37 @@
-"""Reader of a measurement case's ``case.toml`` (spec/measurement-case.md), exactly.
+"""The one reader of a measurement case's ``case.toml`` (spec/measurement-case.md), exactly.
 
 :func:`read_case` returns a :class:`MeasurementCase`; any malformed case raises
 :class:`jaxtex.errors.JaxtexError` with one line that names the file, the key
-(``[table] key``) and what was expected. Required keys never get a silent default:
+(``[table] key``) and what was expected. Required keys never get a silent default. For
+both tests (``drape`` and ``shear_frame``) these are required:
 
 * top level: ``name`` (text), ``test`` ("drape" | "shear_frame");
 * ``[fabric]``: ``a1111``, ``a2222``, ``a1212`` (N/m, > 0), ``a1122`` (N/m, with
   a1122^2 < a1111 a2222), ``bending`` = [d11, d22] (N*m, > 0), ``areal_density``
-  (kg/m^2, > 0); optional ``preset`` = a built-in sample name: every *missing* [fabric]
-  value is then taken from that sample (homogenised by :mod:`jaxtex.unitcell`); given
-  values always win;
-* ``[specimen]``: ``side`` (m, > 0), ``cut_angle_deg`` (deg);
-* drape: ``[mold]`` ``type`` = "punch_die", ``punch_radius``, ``die_radius``
-  (> punch_radius), ``die_fillet``, ``stroke`` (m, > 0), optional
-  ``blank_holder_pressure`` (Pa, >= 0; absent means 0 = no holder);
-  ``[measurement] scan`` (a PLY file, relative to the case folder);
-* shear_frame: ``[frame]`` ``side``, ``fabric_side`` (m, > 0); ``[measurement] curve``.
+  (kg/m^2, > 0). The only way to leave one out is the optional ``preset`` = a built-in
+  sample name ("A".."G"): every *missing* [fabric] value is then taken from that sample
+  (A and D homogenised by :mod:`jaxtex.unitcell`, areal density from the yarns' titer and
+  count); given values always win. The preset name is checked even when nothing is
+  missing;
+* ``[specimen]``: ``side`` (m, > 0), ``cut_angle_deg`` (deg). The spec marks only
+  ``[mold]`` ("drape only") and ``[frame]`` ("shear_frame only") as test-specific, so
+  ``[specimen]`` is read as required for a shear-frame case too (strict reading of an
+  ambiguity: its comments speak of the mould axis, but the table is not marked optional);
 
-Unknown keys are rejected (they are most often typos of a required key).
+and per test:
+
+* drape: ``[mold]`` ``type`` = "punch_die", ``punch_radius``, ``die_radius``
+  (> punch_radius), ``die_fillet``, ``stroke`` (m, > 0); ``[mold] blank_holder_pressure``
+  is the one optional key the spec names (Pa, >= 0; absent means 0 = no holder);
+  ``[measurement] scan`` (a PLY file, relative to the case folder); ``[frame]`` rejected;
+* shear_frame: ``[frame]`` ``side`` and ``fabric_side`` (m, > 0), both required (no
+  default of the fabric side to the frame side: the spec lists both without "optional"),
+  with ``fabric_side <= side`` (a clamped specimen cannot be larger than the pin-to-pin
+  frame); ``[measurement] curve`` (a shear.csv, relative to the case folder); ``[mold]``
+  rejected. The curve itself is read by :func:`jaxtex.io.curve.read_case_curve`.
+
+Unknown keys are rejected (they are most often typos of a required key), including the
+other test's ``[measurement]`` key.
 """
 
 from __future__ import annotations
@@ -176,6 +190,17 @@ def preset_fabric_values(name: str) -> dict:
     }
 
 
+def _check_preset_name(c: _Ctx, name: str) -> None:
+    try:
+        from jaxtex.fabric import sample_names
+    except ImportError as exc:  # pragma: no cover - depends on the build state
+        raise c.err("[fabric] preset", f"cannot check preset {name!r} ({exc})") from None
+    names = list(sample_names())
+    if name not in names:
+        raise c.err("[fabric] preset", f"expected a built-in sample name, one of {names}, "
+                    f"got {name!r}")
+
+
 def fabric_areal_density(spec) -> float:
     """Areal density (kg/m^2) of a FabricSpec: sum over warp and weft of titer * density
     (yarn mass per length times yarns per width; crimp neglected)."""
@@ -215,6 +240,7 @@ def read_case(path, *, check_files: bool = False) -> MeasurementCase:
     filled: list[str] = []
     if "preset" in fab:
         preset = c.string(fab, "fabric", "preset")
+        _check_preset_name(c, preset)
         missing = [k for k in _FABRIC if k not in fab]
         if missing:
             try:
@@ -280,6 +306,9 @@ def read_case(path, *, check_files: bool = False) -> MeasurementCase:
         c.unknown(f, "frame", set(_FRAME))
         frame = FrameSpec(c.number(f, "frame", "side", "m"),
                           c.number(f, "frame", "fabric_side", "m"))
+        if frame.fabric_side > frame.side * (1 + 1e-9):
+            raise c.err("[frame] fabric_side", f"expected at most the frame side "
+                        f"{frame.side!r} m (the clamped specimen), got {frame.fabric_side!r}")
         c.unknown(meas, "measurement", {"curve"})
         curve = os.path.join(folder, c.string(meas, "measurement", "curve"))
         if check_files and not os.path.isfile(curve):

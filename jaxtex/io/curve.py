@@ -1,4 +1,4 @@
-"""Shear-frame force-travel curves: the ``shear.csv`` format and measurement cases.
+"""Shear-frame force-travel curves: the ``shear.csv`` format.
 
 ``shear.csv`` (spec/measurement-case.md): comma-separated, header line exactly
 ``displacement_m,force_N`` (crosshead travel of the frame from its square position in m,
@@ -9,26 +9,22 @@ one-line :class:`~jaxtex.errors.JaxtexError` naming the file and the line (1-bas
 the header is line 1).
 
 Also here: the Cao et al. 2008 picture-frame benchmark band shipped in ``jaxtex/data``
-(normalised shear force, converted from the file's N/mm to N/m on reading) and the
-reader of a ``test = "shear_frame"`` measurement case (``case.toml`` + ``shear.csv``).
+(normalised shear force, converted from the file's N/mm to N/m on reading) and
+:func:`read_case_curve`, the measured curve of a ``test = "shear_frame"`` case. The
+``case.toml`` itself has one reader, :func:`jaxtex.io.case.read_case`.
 """
 
 from __future__ import annotations
 
 import math
-import sys
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
 
 import numpy as np
 
 from jaxtex.errors import JaxtexError
-
-if sys.version_info >= (3, 11):
-    import tomllib
-else:  # pragma: no cover
-    import tomli as tomllib
+from jaxtex.io.case import MeasurementCase
 
 HEADER = ("displacement_m", "force_N")
 MIN_POINTS = 5
@@ -162,69 +158,16 @@ def read_cao2008_band() -> Cao2008Band:
 # ---------------------------------------------------------------- measurement case
 
 
-@dataclass(frozen=True)
-class ShearCase:
-    """A ``test = "shear_frame"`` measurement case (spec/measurement-case.md)."""
+def read_case_curve(case: MeasurementCase) -> ShearCurve:
+    """The measured ``shear.csv`` of a shear-frame case read by :func:`jaxtex.io.case.read_case`.
 
-    name: str
-    frame_side: float
-    fabric_side: float
-    fabric: dict = field(default_factory=dict)  # the [fabric] table as given (SI)
-    curve: ShearCurve | None = None
-    path: str = ""
-
-
-def _num(table: dict, key: str, where: str, required: bool = True):
-    if key not in table:
-        if required:
-            raise JaxtexError(f"{where}: missing required key {key!r}")
-        return None
-    v = table[key]
-    if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v) or v <= 0:
-        raise JaxtexError(f"{where}: key {key!r} = {v!r}, expected a positive number")
-    return float(v)
-
-
-def read_shear_case(path: str | Path) -> ShearCase:
-    """Read a measurement case folder (or its ``case.toml``) of a shear-frame test.
-
-    Required: ``test = "shear_frame"``, ``[frame] side``, ``[measurement] curve``.
-    ``[frame] fabric_side`` defaults to the frame side (a specimen clamped pin to pin);
-    ``[fabric]`` is returned as given (keys ``a1212``, ``a1111``, ... in SI, optional
-    ``preset``) and interpreted by the caller.
+    ``case.test`` must be "shear_frame" and its ``[measurement] curve`` file must exist
+    (one-line JaxtexError naming the case file and the key otherwise); the CSV is then
+    validated by :func:`read_shear_csv` (errors name the CSV file and its line).
     """
-    p = Path(path)
-    toml_path = p / "case.toml" if p.is_dir() else p
-    if not toml_path.is_file():
-        raise JaxtexError(f"measurement case {str(p)!r}: no case.toml found")
-    try:
-        data = tomllib.loads(toml_path.read_text(encoding="utf-8"))
-    except tomllib.TOMLDecodeError as exc:
-        msg = str(exc).splitlines()[0]
-        raise JaxtexError(f"{toml_path}: not valid TOML ({msg})") from None
-    where = str(toml_path)
-    test = data.get("test")
-    if test != "shear_frame":
-        raise JaxtexError(f"{where}: key 'test' = {test!r}, expected \"shear_frame\"")
-    frame = data.get("frame")
-    if not isinstance(frame, dict):
-        raise JaxtexError(f"{where}: missing required table [frame]")
-    side = _num(frame, "side", f"{where} [frame]")
-    fabric_side = _num(frame, "fabric_side", f"{where} [frame]", required=False) or side
-    if fabric_side > side * (1 + 1e-9):
-        raise JaxtexError(
-            f"{where} [frame]: fabric_side {fabric_side:g} m exceeds the frame side {side:g} m"
-        )
-    meas = data.get("measurement")
-    if not isinstance(meas, dict) or "curve" not in meas:
-        raise JaxtexError(f"{where}: missing required key 'curve' in [measurement]")
-    curve_name = meas["curve"]
-    if not isinstance(curve_name, str):
-        raise JaxtexError(
-            f"{where} [measurement]: key 'curve' = {curve_name!r}, expected a file name")
-    fabric = data.get("fabric", {})
-    if not isinstance(fabric, dict):
-        raise JaxtexError(f"{where}: [fabric] must be a table")
-    curve = read_shear_csv(toml_path.parent / curve_name)
-    return ShearCase(str(data.get("name", toml_path.parent.name)), side, fabric_side,
-                     dict(fabric), curve, str(toml_path.parent))
+    if case.test != "shear_frame" or case.curve is None:
+        raise JaxtexError(f"{case.path}: test: expected \"shear_frame\" (a case with a "
+                          f"[measurement] curve), got {case.test!r}")
+    if not Path(case.curve).is_file():
+        raise JaxtexError(f"{case.path}: [measurement] curve: file {case.curve} does not exist")
+    return read_shear_csv(case.curve)
