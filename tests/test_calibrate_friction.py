@@ -83,7 +83,8 @@ def test_cli_measurement_case(tmp_path, capsys):
     c = synthetic(0.02, seed=11)
     write_shear_csv(tmp_path / "shear.csv", c.displacement_m, c.force_N)
     (tmp_path / "case.toml").write_text(
-        'name = "pf"\ntest = "shear_frame"\n[fabric]\npreset = "B"\n[frame]\nside = 0.4\n'
+        'name = "pf"\ntest = "shear_frame"\n[fabric]\npreset = "B"\n'
+        '[specimen]\nside = 0.4\ncut_angle_deg = 0.0\n[frame]\nside = 0.4\nfabric_side = 0.4\n'
         '[measurement]\ncurve = "shear.csv"\n')
     rc = main(["calibrate", "--case", str(tmp_path), "--params", "friction", "--json"])
     out = json.loads(capsys.readouterr().out)
