@@ -4,6 +4,9 @@ count, penetration, and one adjoint gradient relative to the forward solve.
 
     python benchmarks/bench_drape.py [--only-10mm] [--steps N] [--no-grad]
 
+Every run uses :func:`jaxtex.solve.drape.drape`'s defaults (what ``jaxtex drape`` does)
+unless ``--steps`` overrides the number of load steps.
+
 Writes benchmarks/results/drape.json and prints a table. Sample A's stiffness is the
 homogenised preset when jaxtex.unitcell is available, else the published A entries with
 the case-file example bending (5e-6 N*m) and 0.080 kg/m^2.
@@ -43,13 +46,17 @@ def peak_rss_gb():
 def run(element_m, n_steps, grad, stiff):
     mold = punch_die()
     t0 = time.perf_counter()
-    res = drape(stiff, mold, element_m=element_m, n_steps=n_steps, progress=False)
+    kw = {} if n_steps is None else dict(n_steps=n_steps)
+    res = drape(stiff, mold, element_m=element_m, progress=False, **kw)
     wall = time.perf_counter() - t0
     w = wrinkle_metrics(res.final, mold, element_m=element_m)
-    row = dict(element_m=element_m, n_steps=n_steps, nodes=res.mesh.n_nodes,
+    its = int(sum(s["newton_iterations"] for s in res.step_stats))
+    row = dict(element_m=element_m, n_steps=res.settings["n_steps"], nodes=res.mesh.n_nodes,
                elements=res.mesh.n_tris, status=res.status, wall_s=wall,
                compile_s=res.timings["compile_s"], solve_s=res.timings["solve_s"],
-               newton_iterations=int(sum(s["newton_iterations"] for s in res.step_stats)),
+               newton_iterations=its,
+               factorizations=int(sum(s.get("factorizations", 0) for s in res.step_stats)),
+               ms_per_iteration=1e3 * res.timings["solve_s"] / max(its, 1),
                cutbacks=int(sum(s["cutbacks"] for s in res.step_stats)),
                fold_count=w["fold_count"], fold_count_flange=w["fold_count_flange"],
                fold_count_wall=w["fold_count_wall"],
@@ -62,7 +69,7 @@ def run(element_m, n_steps, grad, stiff):
 
         t1 = time.perf_counter()
         _, g, r2 = drape_value_and_grad(lambda s, p: jnp.mean(s[-1][:, 2]), stiff, mold,
-                                        element_m=element_m, n_steps=n_steps, progress=False)
+                                        element_m=element_m, progress=False, **kw)
         tg = time.perf_counter() - t1
         row["forward_plus_adjoint_s"] = tg
         row["adjoint_s"] = tg - r2.timings["total_s"]
@@ -74,7 +81,7 @@ def run(element_m, n_steps, grad, stiff):
 def main(argv=None):
     ap = argparse.ArgumentParser()
     ap.add_argument("--only-10mm", action="store_true")
-    ap.add_argument("--steps", type=int, default=20)
+    ap.add_argument("--steps", type=int, default=None, help="load steps (default: drape's)")
     ap.add_argument("--no-grad", action="store_true")
     ap.add_argument("--out", default=os.path.join(os.path.dirname(__file__), "results",
                                                   "drape.json"))
@@ -85,13 +92,17 @@ def main(argv=None):
         rows.append(run(0.005, a.steps, False, stiff))
     targets = {"10mm_wall_s": 30.0, "5mm_wall_s": 180.0, "peak_rss_gb": 4.0,
                "adjoint_over_forward": 3.0}
+    from jaxtex.solve.linsolve import backend_name
+
     out = dict(case="450 mm sample A into punch_die, 100 mm stroke", stiffness=src,
                cpu_count=os.cpu_count(), load_average=os.getloadavg(), targets=targets,
+               linear_solver=backend_name(),
                runs=rows)
     os.makedirs(os.path.dirname(a.out), exist_ok=True)
     with open(a.out, "w") as fh:
         json.dump(out, fh, indent=2)
-    keys = ["element_m", "nodes", "status", "wall_s", "compile_s", "newton_iterations",
+    keys = ["element_m", "nodes", "status", "solve_s", "compile_s", "newton_iterations",
+            "ms_per_iteration",
             "fold_count", "max_fold_amplitude_m", "max_penetration_m", "peak_rss_gb",
             "adjoint_over_forward"]
     print(" | ".join(keys))

@@ -8,7 +8,7 @@ from jaxtex.unitcell import homogenize, homogenized_dict
 
 
 def test_demo_writes_table_json_and_polar_plot(tmp_path, capsys):
-    assert main(["demo", "--out", str(tmp_path)]) == 0
+    assert main(["demo", "--out", str(tmp_path), "--no-drape"]) == 0
     data = json.loads((tmp_path / "homogenized.json").read_text())
     assert sorted(data) == sorted(sample_names())
     ref = homogenized_dict(homogenize(preset("A")))

@@ -171,3 +171,16 @@ def test_bdf1_free_fall_matches_backward_euler():
     # force tolerance 1e-13 * a1111 * h over the nodal inertia m/dt^2 -> ~3e-8 m error
     np.testing.assert_allclose(z, (-gval * dt**2 * k * (k + 1) / 2)[:, None] + 0 * z,
                                rtol=1e-5)
+
+
+def test_predictor_changes_the_start_not_the_equilibrium():
+    # the secant predictor only moves the start of each step's Newton iteration: away from
+    # bifurcations both starts reach the same minimiser of the same incremental potential
+    kw = dict(KW, imperfection_m=0.0, rtol=1e-9, path_rtol=1e-9, n_steps=3)
+    a = drape(BAL, MOLD, predictor="secant", **kw)
+    b = drape(BAL, MOLD, predictor="previous", **kw)
+    assert a.completed and b.completed
+    scale = np.max(np.abs(a.final - a.x0))
+    # 1e-5 of the displacement: the sheet's rigid vertical mode on the smoothed contact is
+    # soft (~30 N/m), so the force tolerance (1e-9 a h per node) leaves ~1e-8 m
+    assert np.max(np.abs(a.final - b.final)) < 1e-5 * scale

@@ -1,11 +1,11 @@
 """``jaxtex demo``: the main job on built-in defaults, in one folder.
 
 Homogenise the seven published fabrics A-G (table on stdout, ``homogenized.json``,
-the polar plot ``polar_stiffness.png``). With ``--drape``, also drape sample A (450 mm
-square, 0 deg cut) into the 200 mm punch-and-die at 10 mm elements (``drape_A/``:
-states, VTU series, PLY, height map and side view, log and ``summary.json``); this is
-off by default because the full-stroke drape does not yet finish in reasonable time
-on 2 cores (see README, "Known limitations").
+the polar plot ``polar_stiffness.png``), then drape sample A (450 mm square, 0 deg cut,
+its homogenised stiffness) into the 200 mm punch-and-die at 10 mm elements over the full
+100 mm stroke (``drape_A/``: states, VTU series, PLY, height map and side view, log and
+``summary.json``; about a minute on 2 cores, of which ~20 s compilation).
+``--no-drape`` stops after the homogenisation.
 """
 
 from __future__ import annotations
@@ -38,7 +38,7 @@ def run(args: argparse.Namespace) -> int:
         json.dump(c.jsonable(table), fh, indent=1)
     plot_polar(hs, os.path.join(out, "polar_stiffness.png"))
     print(f"wrote {out}/homogenized.json, {out}/polar_stiffness.png")
-    if not args.drape:
+    if args.no_drape:
         return 0
 
     element = parse_length(args.element, "--element")
@@ -54,13 +54,13 @@ def run(args: argparse.Namespace) -> int:
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     p = subparsers.add_parser(
-        "demo", help="the main job: homogenise A-G, table, JSON and polar plot",
+        "demo", help="the main job: homogenise A-G (table, JSON, polar plot), drape A",
         description=__doc__.split("\n\n", 1)[1])
     p.add_argument("--out", default="results", help="output folder (default: results)")
     p.add_argument("--element", default="10mm", help="drape element size (default 10mm)")
-    p.add_argument("--steps", type=int, default=20, help="load steps over the stroke")
-    p.add_argument("--drape", action="store_true",
-                   help="also drape sample A into the punch-and-die (slow: see README)")
+    p.add_argument("--steps", type=int, default=5, help="load steps over the stroke (default 5)")
+    p.add_argument("--no-drape", action="store_true",
+                   help="skip the drape of sample A into the punch-and-die")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     c.one_line_errors(p)
     p.set_defaults(func=run)

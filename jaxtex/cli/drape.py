@@ -33,7 +33,7 @@ def register(subparsers) -> None:
                    help="warp angle to the mould x axis, deg (default 0, or the case's)")
     p.add_argument("--element", default="10mm", help="element size, e.g. 5mm, 0.005, 1cm")
     p.add_argument("--side", default=None, help="specimen side (default 450mm or the case's)")
-    p.add_argument("--steps", type=int, default=20, help="load steps over the stroke")
+    p.add_argument("--steps", type=int, default=5, help="load steps over the stroke (default 5)")
     p.add_argument("--stroke", default=None, help="punch stroke (default 100mm or the case's)")
     p.add_argument("--mu", type=float, default=0.0, help="tool friction coefficient (0 = off)")
     p.add_argument("--gravity", type=float, default=0.0, help="gravity g in m/s^2 (default 0)")

@@ -1,6 +1,6 @@
 """Draping a flat fabric sheet into a rigid mould: incremental potential, Newton, adjoint.
 
-**Model** (DESIGN.md section 3): the square specimen (union-jack mesh, centred on the
+**Model** (DESIGN.md section 3): the square specimen (diagonal mesh, centred on the
 mould axis, warp at ``cut_angle_deg`` to the mesh x axis) lies flat at z = 0 with a
 seeded out-of-plane imperfection. The mould's bodies move with the load parameter
 t in [0, 1] (:mod:`jaxtex.mold.sdf`); each load step t_{k-1} -> t_k minimises the
@@ -10,7 +10,7 @@ incremental potential
                + E_holder(x) + D_friction(x; x_{k-1}, lagged normal forces)
                + sum_i c_i / 2 |x_i - xhat_i|^2
 
-with H2's sheet energies (orthotropic St. Venant-Kirchhoff membrane, CR bending),
+with the sheet energies (orthotropic St. Venant-Kirchhoff membrane, quadratic CR bending),
 nodal quadratic-penalty contact on each body's SDF (:mod:`jaxtex.mold.contact`), an
 optional blank-holder pressure, the lagged smoothed-Coulomb friction potential
 (:mod:`jaxtex.mold.friction`, switched on when ``mu > 0`` or ``friction=True``), and
@@ -20,9 +20,28 @@ dt v_{k-1}``. The quasi-static mode keeps the same form with a tiny fictitious i
 xhat = x_{k-1}): it removes the rigid in-plane modes of the unsupported sheet (no
 Dirichlet conditions anywhere) without stiffening the fold modes.
 
-**Newton**: :func:`jaxtex.solve.newton.minimize` (H2; PSD-projected element Hessians,
-sparse LU, Armijo line search, monotone energy) per step; a step that does not converge
-is retried with the load increment halved (cut-back, up to ``max_cutbacks`` times).
+**Newton**: :func:`jaxtex.solve.newton.minimize` per step: the exact Hessian whenever it
+is positive definite, else closed-form positive semi-definite element Hessians (membrane
+without its compressive geometric stiffness, the constant quadratic bending, per-node
+projected contact), sparse Cholesky (:mod:`jaxtex.solve.linsolve`), Newton directions
+capped at half an element per node, Armijo backtracking and step doubling; monotone
+energy. Each step starts from the secant extrapolation of the last two solved states with
+the nodes pushed out of the moulds (:func:`predict`). A step that does not converge is
+retried with the load increment halved (cut-back, up to ``max_cutbacks`` times).
+
+**Tolerances**: the final state is solved to max|grad| <= ``rtol * a_max * h`` (N per
+node; ``rtol = 1e-4`` is a tenth of a per-mille of the membrane force of a 1 %-strained
+element); without friction the intermediate steps only select the fold branch and are
+solved to ``path_rtol`` (default 10 ``rtol``); with friction the path is physics and
+every step uses ``rtol``. Measured on the seed drape (sample A, 10 mm, 5 steps): solving
+every step to 1e-3 instead of 1e-4 changed the final surface by 28 mm rms point to point,
+against 51 mm between two imperfection seeds (fold count 12 vs 12 vs 10) -- fold patterns
+are branch selections, and a solver tolerance selects a branch like an imperfection does.
+
+**Contact** smoothing: the penalty stiffness ramps up over ``penalty_smoothing_m`` (default
+0.2 mm, about half the thickness of a glass woven), which stops the flange nodes on the die
+top from chattering in and out of contact between Newton iterations; the stated
+penetration tolerance is that width (measured maximum on the seed drape: 0.11 mm).
 
 **Gradients**: implicit adjoint through the whole trajectory (:func:`trajectory_adjoint`).
 Each accepted step satisfies g_k(x_k; x_{k-1}, x_{k-2}, theta) = grad Phi_k = 0, so for a
@@ -370,6 +389,20 @@ def _push_out(x, t, mold, gap):
     return x + jnp.sum(push[..., None] * nrm, axis=0)
 
 
+def _warm_up(problem, x, params, load, hessian: str):
+    """Compile every kernel one Newton iteration can call (so that compile time is reported
+    apart from the solve): energy, gradient, and the element Hessians it may assemble."""
+    from jaxtex.solve.newton import _energy, _energy_grad
+    from jaxtex.solve.sparse import assemble_pair_blocks, pattern_for
+
+    xj = jnp.asarray(x)
+    _energy(problem, xj, params, load, None, None).block_until_ready()
+    _energy_grad(problem, xj, params, load, None, None)[1].block_until_ready()
+    pat = pattern_for(problem)
+    for project in ((True,) if hessian == "projected" else (True, False)):
+        assemble_pair_blocks(problem, pat, xj, params, load, project)
+
+
 def predict(x_prev, x_pp, t_new, t_prev, t_pp, mold, gap, secant: bool = True):
     """Start of the Newton iteration for the step t_prev -> t_new: the secant extrapolation
     of the last two accepted states (the path is smooth between fold events), then nodes
@@ -408,7 +441,7 @@ def drape(
     cut_angle_deg: float = 0.0,
     imperfection_m: float = 2e-4,
     seed: int = 0,
-    n_steps: int = 25,
+    n_steps: int = 5,
     g: float = 0.0,
     mu: float = 0.0,
     friction: bool | None = None,
@@ -417,12 +450,13 @@ def drape(
     qs_inertia: float = 1e-2,
     penalty_factor: float = 20.0,
     contact_gap_m: float = 0.0,
-    penalty_smoothing_m: float = 5e-5,
+    penalty_smoothing_m: float = 2e-4,
     max_step_m: float | None = None,
     friction_eps_m: float = 1e-4,
     offset_m: tuple = (0.0, 0.0),
     rtol: float = 1e-4,
-    max_newton: int = 40,
+    path_rtol: float | None = None,
+    max_newton: int = 300,
     max_cutbacks: int = 6,
     progress: bool = True,
     callback: Callable[[int, np.ndarray, dict], Any] | None = None,
@@ -441,8 +475,12 @@ def drape(
     ``g`` gravity (m/s^2, -z), ``mu`` tool friction (0 = frictionless), ``quasi_static``
     (else BDF1 over ``duration_s``), ``offset_m`` (dx, dy) placement offset of the
     specimen, ``mesh_pattern`` H2's square-mesh pattern ("diagonal": centrally symmetric,
-    the default; "union_jack": all square symmetries). ``callback(k, x, stats)`` after
-    each accepted step. Ctrl-C or a step that fails after all cut-backs ends the run
+    the default; "union_jack": all square symmetries). ``rtol`` / ``path_rtol`` the force
+    tolerances of the final and intermediate states (module docstring), ``max_newton``
+    iterations per step, ``hessian`` the Newton Hessian policy ('auto', 'projected',
+    'exact'), ``predictor`` 'secant' or 'previous' (start of each step), ``penalty_*``
+    the contact penalty (factor on ``a_max / h^2``, smoothing width in m).
+    ``callback(k, x, stats)`` after each accepted step. Ctrl-C or a step that fails after all cut-backs ends the run
     early with the states so far (``result.status`` says which). Raises JaxtexError on bad input.
     """
     from jaxtex.sheet.material import SheetMaterial, lumped_mass
@@ -514,6 +552,11 @@ def drape(
                     qs_c_N_per_m=float(c_node[0]) if quasi_static else None)
     # force tolerance (N): ``rtol`` times the membrane force of a 1 %-strained element
     gtol = float(rtol) * stiff.a_max * h
+    if path_rtol is None:
+        # frictionless: the path only selects the fold branch, so the intermediate steps
+        # are solved 10x looser than the final state; with friction the path is physics
+        path_rtol = rtol if float(mu) > 0 else 10.0 * float(rtol)
+    gtol_path = max(float(path_rtol) * stiff.a_max * h, gtol)
     mstep = 0.5 * h if max_step_m is None else float(max_step_m)
 
     def make_load(t, t_prev, x_prev, v_prev, lam_prev, nrm_prev, dt_k):
@@ -528,7 +571,8 @@ def drape(
                              float(penalty_smoothing_m))
     load0 = make_load(0.0, 0.0, x0, np.zeros_like(x0), lam0, nrm0, dt)
     tc = time.perf_counter()
-    newton_drape(problem, x0, params, load0, gtol=gtol, max_iter=1, max_step=mstep)
+    _warm_up(problem, x0, params, load0, hessian)
+    predict(x0, None, 0.0, 0.0, 0.0, mold, contact_gap_m)
     _diagnostics(problem, x0, params, load0, mold, area, kappa, float(contact_gap_m),
                  float(penalty_smoothing_m), 0.0)
     compile_s = time.perf_counter() - tc
@@ -563,7 +607,9 @@ def drape(
                 t1 = time.perf_counter()
                 xs = predict(x_prev, x_pp, t_try, t_prev, t_pp, mold, contact_gap_m,
                              secant=predictor == "secant")
-                res = newton_drape(problem, xs, params, load, gtol=gtol,
+                final = abs(t_try - 1.0) < 1e-12
+                res = newton_drape(problem, xs, params, load,
+                                   gtol=gtol if final else gtol_path,
                                    max_iter=max_newton, max_step=mstep,
                                    callback=newton_callback, hessian=hessian)
                 sec = time.perf_counter() - t1
