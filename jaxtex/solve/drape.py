@@ -480,8 +480,9 @@ def drape(
     iterations per step, ``hessian`` the Newton Hessian policy ('auto', 'projected',
     'exact'), ``predictor`` 'secant' or 'previous' (start of each step), ``penalty_*``
     the contact penalty (factor on ``a_max / h^2``, smoothing width in m).
-    ``callback(k, x, stats)`` after each accepted step. Ctrl-C or a step that fails after all cut-backs ends the run
-    early with the states so far (``result.status`` says which). Raises JaxtexError on bad input.
+    ``callback(k, x, stats)`` after each accepted step. Ctrl-C or a step that fails after
+    all cut-backs ends the run early with the states so far (``result.status`` says
+    which). Raises JaxtexError on bad input.
     """
     from jaxtex.sheet.material import SheetMaterial, lumped_mass
     from jaxtex.sheet.mesh import square_mesh
