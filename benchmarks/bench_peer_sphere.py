@@ -20,8 +20,9 @@ result is translated into the mould frame).
 
 Run (needs the ``peers`` extra, ``pip install "warp-lang>=1.9,<1.10"``)::
 
-    python benchmarks/bench_peer_sphere.py                 # 4232 triangles (9.8 mm)
-    python benchmarks/bench_peer_sphere.py --element 0.007 # 8192 triangles, slower
+    python benchmarks/bench_peer_sphere.py                 # 8192 triangles (7 mm), ~15 min
+    python benchmarks/bench_peer_sphere.py --element 0.00978 --out \
+        benchmarks/results/peer_sphere_4232.json            # 4232 triangles (9.8 mm)
     python benchmarks/bench_peer_sphere.py --side 0.2 --element 0.01 --warp-steps 100 \
         --jaxtex-steps 5 --jaxtex-duration 0.5 --out /tmp/smoke.json   # smoke test, ~1 min
 
@@ -254,9 +255,9 @@ def _jsonable(d: dict) -> dict:
 def main(argv=None) -> dict:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--side", type=float, default=0.45, help="sheet side (m)")
-    ap.add_argument("--element", type=float, default=0.45 / 46,
-                    help="grid cell size (m); 0.45/46 with 'diagonal' gives 4232 triangles, "
-                         "0.45/64 8192 (use an even number of cells: a node at the centre)")
+    ap.add_argument("--element", type=float, default=0.45 / 64,
+                    help="grid cell size (m); 0.45/64 with 'diagonal' gives 8192 triangles, "
+                         "0.45/46 4232 (use an even number of cells: a node at the centre)")
     ap.add_argument("--mesh-pattern", default="diagonal", choices=["diagonal", "union_jack"],
                     help="jaxtex.sheet.mesh.square_mesh pattern, used by both solvers")
     ap.add_argument("--radius", type=float, default=0.10, help="sphere radius (m)")
