@@ -20,7 +20,7 @@ result is translated into the mould frame).
 
 Run (needs the ``peers`` extra, ``pip install "warp-lang>=1.9,<1.10"``)::
 
-    python benchmarks/bench_peer_sphere.py                 # 8192 triangles (7 mm), ~15 min
+    python benchmarks/bench_peer_sphere.py                 # 8192 triangles (7 mm), ~10 min
     python benchmarks/bench_peer_sphere.py --element 0.00978 --out \
         benchmarks/results/peer_sphere_4232.json            # 4232 triangles (9.8 mm)
     python benchmarks/bench_peer_sphere.py --side 0.2 --element 0.01 --warp-steps 100 \
