@@ -36,6 +36,7 @@ processes (the load average is recorded).
 from __future__ import annotations
 
 import argparse
+import inspect
 import json
 import os
 import platform
@@ -130,6 +131,9 @@ def run_jaxtex_side(mould, args) -> dict:
     common = dict(g=9.81, mu=0.0, quasi_static=False, imperfection_m=args.imperfection,
                   seed=0, progress=False, mesh_pattern=args.mesh_pattern,
                   penalty_smoothing_m=args.jaxtex_smoothing)
+    if "path_rtol" in inspect.signature(drape_mod.drape).parameters and args.jaxtex_path_rtol > 0:
+        # BDF1: the path is the dynamics, so every step to the same tolerance by default
+        common["path_rtol"] = args.jaxtex_path_rtol
     warm = float("nan")
     if args.jaxtex_warmup:
         # jit warm-up on the same mesh (same shapes): one step, 10 Newton iterations, no
@@ -186,6 +190,8 @@ def run_jaxtex_side(mould, args) -> dict:
         "centre_node": "x, y held (Dirichlet), z free on the pole",
         "settings": {k: v for k, v in res.settings.items()
                      if k not in ("A_voigt_N_per_m", "D_voigt_N_m")},
+        "drape_options": {k: v for k, v in common.items() if k != "progress"}
+        | {"max_newton": args.jaxtex_max_newton},
         "n_triangles": int(res.mesh.n_tris),
     }
 
@@ -286,6 +292,9 @@ def main(argv=None) -> dict:
                     help="jaxtex BDF1 duration (s)")
     ap.add_argument("--jaxtex-smoothing", type=float, default=5e-4,
                     help="jaxtex contact penalty smoothing (m)")
+    ap.add_argument("--jaxtex-path-rtol", type=float, default=1e-4,
+                    help="jaxtex force tolerance of the intermediate BDF1 steps (drape's "
+                         "path_rtol; default = its rtol 1e-4; <= 0: drape's own default)")
     ap.add_argument("--jaxtex-max-newton", type=int, default=150,
                     help="jaxtex Newton iterations per step at most")
     ap.add_argument("--reuse-jaxtex", type=Path, default=None,
