@@ -554,10 +554,14 @@ def drape(
     # force tolerance (N): ``rtol`` times the membrane force of a 1 %-strained element
     gtol = float(rtol) * stiff.a_max * h
     if path_rtol is None:
-        # frictionless: the path only selects the fold branch, so the intermediate steps
-        # are solved 10x looser than the final state; with friction the path is physics
-        path_rtol = rtol if float(mu) > 0 else 10.0 * float(rtol)
+        # frictionless quasi-static: the path only selects the fold branch, so the
+        # intermediate steps are solved 10x looser than the final state; with friction
+        # or dynamics the path is physics
+        path_rtol = rtol if (float(mu) > 0 or not quasi_static) else 10.0 * float(rtol)
     gtol_path = max(float(path_rtol) * stiff.a_max * h, gtol)
+    settings.update(rtol=float(rtol), path_rtol=float(path_rtol), gtol_N=gtol,
+                    gtol_path_N=gtol_path, max_newton=int(max_newton), hessian=hessian,
+                    predictor=predictor, penalty_smoothing_m=float(penalty_smoothing_m))
     mstep = 0.5 * h if max_step_m is None else float(max_step_m)
 
     def make_load(t, t_prev, x_prev, v_prev, lam_prev, nrm_prev, dt_k):

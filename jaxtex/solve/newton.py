@@ -178,6 +178,13 @@ def minimize(energy_fn: Problem | Callable, x0, params, *, fixed_mask=None,
     def energy(y):
         return float(_energy(problem, jnp.asarray(y), params, load, c, xhat))
 
+    def finish(dx):
+        big = float(np.max(np.abs(dx)))
+        if big > opts.max_step:
+            dx = dx * (opts.max_step / big)
+        slope = float(g @ dx)
+        return (dx, slope) if np.all(np.isfinite(dx)) and slope < 0 else None
+
     def direction(kind, mu_start):
         """(dx, slope, mu) of a descent direction from the ``kind`` Hessian, or None."""
         blocks = assemble_pair_blocks(problem, pat, jnp.asarray(x), params, load,
@@ -192,13 +199,9 @@ def minimize(energy_fn: Problem | Callable, x0, params, *, fixed_mask=None,
             data[red.diag_pos] += mu_k * dscale
             stats["factor"] += 1
             if solver.factor(data):
-                dx = -solver.solve(g)
-                big = float(np.max(np.abs(dx)))
-                if big > opts.max_step:
-                    dx *= opts.max_step / big
-                slope = float(g @ dx)
-                if np.all(np.isfinite(dx)) and slope < 0:
-                    return dx, slope, mu_k
+                d = finish(-solver.solve(g))
+                if d is not None:
+                    return d[0], d[1], mu_k
             if mode == "auto" and kind == "exact":
                 return None  # indefinite: use the projected Hessian instead of shifting
             mu_k = max(mu_k * 100.0, 1e-8)
