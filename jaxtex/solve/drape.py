@@ -688,6 +688,36 @@ class _StepFailed(Exception):
 # ----------------------------------------------------------------------------- adjoint
 
 
+def _step_load(xkm1, xkm2, p, aux):
+    """Load dict of step k as a function of the two previous states and the parameters
+    (lagged contact data of x_{k-1}; BDF1 predictor xhat)."""
+    from jaxtex.sheet.material import lumped_mass
+
+    lam, nrm = _lagged(xkm1, aux["t_prev"], p["mold"], aux["area"], p["kappa"], p["gap"],
+                       p["delta"])
+    if aux["qs"]:
+        c, xhat = aux["c_qs"], xkm1
+    else:
+        c = lumped_mass(aux["mesh"], p["material"]) / aux["dt"] ** 2
+        v = (xkm1 - xkm2) / aux["dt_prev"] if aux["dt_prev"] else jnp.zeros_like(xkm1)
+        xhat = xkm1 + aux["dt"] * v
+    return {"t": aux["t"], "t_prev": aux["t_prev"], "x_prev": xkm1, "lam_prev": lam,
+            "nrm_prev": nrm, "xhat": xhat, "c": c}
+
+
+_step_load_jit = eqx.filter_jit(_step_load)
+
+
+@eqx.filter_jit
+def _step_vjp(problem, xk, xkm1, xkm2, p, aux, lam):
+    """Cotangents (x_{k-1}, x_{k-2}, params) of lam . g_k, g_k = dPhi_k/dx at x_k."""
+    def g(a, b, q):
+        load = _step_load(a, b, q, aux)
+        return jax.grad(lambda y: problem.energy(y, q, load))(xk)
+
+    return jax.vjp(g, xkm1, xkm2, p)[1](lam)
+
+
 def trajectory_adjoint(result: DrapeResult, loss_fn: Callable, params=None):
     """Gradient of ``loss_fn(states (k, n, 3) jnp, params) -> scalar`` through the drape.
 
@@ -710,28 +740,15 @@ def trajectory_adjoint(result: DrapeResult, loss_fn: Callable, params=None):
     K = len(result.states)
     X = [jnp.asarray(result.x0)] + [jnp.asarray(s) for s in result.states]  # X[k], k=0..K
     states = jnp.stack(X[1:])
-    gap = params["gap"]
-
     c_qs = (jnp.full(result.mesh.n_nodes, result.settings["qs_c_N_per_m"]) if qs else None)
-    from jaxtex.sheet.material import lumped_mass
 
-    def grad_step(k, xk, xkm1, xkm2, p):
-        """g_k = dPhi_k/dx at x_k, as a function of x_k, x_{k-1}, x_{k-2} and params."""
+    def aux_of(k):
         lg = result.lagged[k - 1]
-        lam, nrm = _lagged(xkm1, lg["t_prev"], p["mold"], mold_area, p["kappa"], gap,
-                           p["delta"])
-        if qs:
-            c = c_qs
-            xhat = xkm1
-        else:
-            dt_k = lg["dt"]
-            c = lumped_mass(result.mesh, p["material"]) / dt_k**2
-            dt_prev = result.lagged[k - 2]["dt"] if k >= 2 else None
-            v = (xkm1 - xkm2) / dt_prev if dt_prev else jnp.zeros_like(xkm1)
-            xhat = xkm1 + dt_k * v
-        load = {"t": jnp.asarray(lg["t"]), "t_prev": jnp.asarray(lg["t_prev"]),
-                "x_prev": xkm1, "lam_prev": lam, "nrm_prev": nrm, "xhat": xhat, "c": c}
-        return jax.grad(lambda y: problem.energy(y, p, load))(xk), load
+        return {"t": jnp.asarray(lg["t"]), "t_prev": jnp.asarray(lg["t_prev"]),
+                "area": mold_area, "c_qs": c_qs, "mesh": result.mesh, "qs": qs,
+                "dt": None if qs else float(lg["dt"]),
+                "dt_prev": (float(result.lagged[k - 2]["dt"]) if (k >= 2 and not qs)
+                            else None)}
 
     value, dL = jax.value_and_grad(loss_fn, argnums=(0, 1))(states, params)
     dL_dx, dL_dp = dL
@@ -739,19 +756,15 @@ def trajectory_adjoint(result: DrapeResult, loss_fn: Callable, params=None):
     grad_p = dL_dp
     for k in range(K, 0, -1):
         xkm2 = X[k - 2] if k >= 2 else X[0]
-        _, load = grad_step(k, X[k], X[k - 1], xkm2, params)
+        aux = aux_of(k)
+        load = _step_load_jit(X[k - 1], xkm2, params, aux)
         Hk, red = hessian_matrix(problem, X[k], params, load, project=False)
         rhs = np.asarray(dL_dx[k - 1] + w_next[k]).reshape(-1)[red.free_dofs]
         lam_k = solve_hessian(Hk, red, rhs)
         lam_full = np.zeros(X[k].size)
         lam_full[red.free_dofs] = lam_k
         lam_full = jnp.asarray(lam_full.reshape(X[k].shape))
-
-        def gk(xkm1_, xkm2_, p_, k=k):
-            return grad_step(k, X[k], xkm1_, xkm2_, p_)[0]
-
-        _, vjp = jax.vjp(gk, X[k - 1], xkm2, params)
-        c1, c2, cp = vjp(lam_full)
+        c1, c2, cp = _step_vjp(problem, X[k], X[k - 1], xkm2, params, aux, lam_full)
         w_next[k - 1] = w_next[k - 1] - c1
         if k >= 2:
             w_next[k - 2] = w_next[k - 2] - c2
