@@ -184,3 +184,25 @@ def test_predictor_changes_the_start_not_the_equilibrium():
     # 1e-5 of the displacement: the sheet's rigid vertical mode on the smoothed contact is
     # soft (~30 N/m), so the force tolerance (1e-9 a h per node) leaves ~1e-8 m
     assert np.max(np.abs(a.final - b.final)) < 1e-5 * scale
+
+
+@pytest.mark.slow
+def test_mosaic_gradient_matches_central_fd():
+    # stiff inclusions in compliant ligaments (smooth layout): the adjoint gradient of the
+    # sag w.r.t. the inclusion stiffness and the inclusion size vs central differences
+    kw = dict(KW, imperfection_m=1e-4, seed=1, rtol=1e-9, qs_inertia=1.0)
+    mos = dict(n_tiles=2, tile_fraction=0.5, stiff_factor=4.0, soft_factor=0.5, edge_m=0.004)
+
+    def sag(states, params):
+        return jnp.mean(states[-1][:, 2])
+
+    _, g, _ = drape_value_and_grad(sag, BAL, MOLD, mosaic=mos, **kw)
+
+    def f(**over):
+        r = drape(BAL, MOLD, mosaic=dict(mos, **over), **kw)
+        return float(sag(jnp.asarray(r.states), None))
+
+    for key, h in (("stiff_factor", 1e-3 * 4.0), ("tile_fraction", 1e-3 * 0.5)):
+        fd = (f(**{key: mos[key] + h}) - f(**{key: mos[key] - h})) / (2 * h)
+        assert g["mosaic"][key] == pytest.approx(fd, rel=1e-4, abs=1e-12 * abs(fd) + 1e-14)
+        assert abs(fd) > 0  # the design variable does act on the drape

@@ -17,6 +17,7 @@ weft; the warp makes the angle ``cut_angle_rad`` with the mesh x axis
 from __future__ import annotations
 
 import equinox as eqx
+import jax
 import jax.numpy as jnp
 import numpy as np
 
@@ -114,29 +115,38 @@ def from_entries(mesh: SheetMesh, a1111, a2222, a1212, a1122, d11, d22, areal_de
                           cut_angle_rad)
 
 
-def mosaic(material: SheetMaterial, mesh: SheetMesh, n_tiles: int, tile_fraction: float,
-           stiff_factor: float, soft_factor: float) -> SheetMaterial:
+def mosaic(material: SheetMaterial, mesh: SheetMesh, n_tiles: int, tile_fraction,
+           stiff_factor, soft_factor, edge_m: float | None = None) -> SheetMaterial:
     """Mosaic of stiff square inclusions in compliant ligaments.
 
     The mesh bounding box is divided into ``n_tiles`` x ``n_tiles`` tiles; a centred square
     of side ``tile_fraction`` x tile size in each tile is an inclusion whose A and D are
     multiplied by ``stiff_factor``; the rest (ligaments) by ``soft_factor``. Elements are
-    assigned by centroid.
+    assigned by centroid; with ``edge_m`` (m) the inclusion indicator is smoothed over that
+    width (product of logistic steps), so the layout (``tile_fraction``) is differentiable
+    as well as the factors. ``tile_fraction``, ``stiff_factor`` and ``soft_factor`` may be
+    traced JAX scalars (grad/vmap over the mosaic design).
     """
     if int(n_tiles) != n_tiles or n_tiles < 1:
         raise JaxtexError(f"n_tiles must be a positive integer, got {n_tiles!r}")
-    if not (0.0 < float(tile_fraction) < 1.0):
+    if not isinstance(tile_fraction, jax.core.Tracer) and not (0.0 < float(tile_fraction)
+                                                                < 1.0):
         raise JaxtexError(f"tile_fraction must be in (0, 1), got {tile_fraction!r}")
-    require_positive("stiff_factor", stiff_factor)
-    require_positive("soft_factor", soft_factor)
+    for name, v in (("stiff_factor", stiff_factor), ("soft_factor", soft_factor)):
+        if not isinstance(v, jax.core.Tracer):
+            require_positive(name, v)
     X = np.asarray(mesh.X)
     c = X[np.asarray(mesh.tris)].mean(axis=1)
     lo = X.min(0)
     size = (X.max(0) - lo) / n_tiles
     u = (c - lo) / size
-    f = u - np.clip(np.floor(u), 0, n_tiles - 1) - 0.5  # in [-0.5, 0.5] within the tile
-    inside = np.all(np.abs(f) < 0.5 * tile_fraction, axis=1)
-    fac = jnp.asarray(np.where(inside, float(stiff_factor), float(soft_factor)))
+    f = jnp.asarray(u - np.clip(np.floor(u), 0, n_tiles - 1) - 0.5)  # in [-0.5, 0.5]
+    if edge_m is None:
+        inside = jnp.all(jnp.abs(f) < 0.5 * tile_fraction, axis=1).astype(f.dtype)
+    else:
+        w = float(edge_m) / jnp.asarray(size)  # edge width in tile units, per axis
+        inside = jnp.prod(jax.nn.sigmoid((0.5 * tile_fraction - jnp.abs(f)) / w), axis=1)
+    fac = soft_factor + (stiff_factor - soft_factor) * inside
     return SheetMaterial(
         A=material.A * fac[:, None, None],
         D=material.D * fac[:, None, None],

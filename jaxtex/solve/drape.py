@@ -465,6 +465,7 @@ def drape(
     mesh_pattern: str = "diagonal",
     predictor: str = "secant",
     hessian: str = "auto",
+    mosaic: dict | None = None,
 ) -> DrapeResult:
     """Drape a square specimen into ``mold`` (default the seed's punch and die).
 
@@ -480,6 +481,9 @@ def drape(
     iterations per step, ``hessian`` the Newton Hessian policy ('auto', 'projected',
     'exact'), ``predictor`` 'secant' or 'previous' (start of each step), ``penalty_*``
     the contact penalty (factor on ``a_max / h^2``, smoothing width in m).
+    ``mosaic`` dict(n_tiles, tile_fraction, stiff_factor, soft_factor[, edge_m]): stiff
+    square inclusions in compliant ligaments (:func:`jaxtex.sheet.material.mosaic`; with
+    ``edge_m`` the layout is smooth and differentiable).
     ``callback(k, x, stats)`` after each accepted step. Ctrl-C or a step that fails after
     all cut-backs ends the run early with the states so far (``result.status`` says
     which). Raises JaxtexError on bad input.
@@ -519,6 +523,8 @@ def drape(
         areal_density=jnp.full(t_el, stiff.areal_density),
         cut_angle_rad=jnp.asarray(math.radians(float(cut_angle_deg))),
     )
+    if mosaic is not None:
+        material = _mosaic_material(material, mesh, mosaic)
     h = side_m / max(1, round(side_m / element_m))
     kappa = penalty_stiffness(stiff.a_max, h, penalty_factor)
     params = {"material": material, "mold": mold, "kappa": jnp.asarray(kappa),
@@ -688,6 +694,26 @@ class _StepFailed(Exception):
 # ----------------------------------------------------------------------------- adjoint
 
 
+_MOSAIC_KEYS = ("n_tiles", "tile_fraction", "stiff_factor", "soft_factor")
+
+
+def _mosaic_material(material, mesh, m: dict, tile_fraction=None, stiff_factor=None,
+                     soft_factor=None):
+    """``material`` with the mosaic ``m`` applied (values overridable for a VJP)."""
+    from jaxtex.sheet.material import mosaic as apply_mosaic
+
+    miss = [k for k in _MOSAIC_KEYS if k not in m]
+    extra = [k for k in m if k not in _MOSAIC_KEYS + ("edge_m",)]
+    if miss or extra:
+        raise JaxtexError(f"mosaic needs keys {list(_MOSAIC_KEYS)} (+ optional edge_m), "
+                          f"missing {miss}, unknown {extra}")
+    return apply_mosaic(material, mesh, m["n_tiles"],
+                        m["tile_fraction"] if tile_fraction is None else tile_fraction,
+                        m["stiff_factor"] if stiff_factor is None else stiff_factor,
+                        m["soft_factor"] if soft_factor is None else soft_factor,
+                        m.get("edge_m"))
+
+
 def _step_load(xkm1, xkm2, p, aux):
     """Load dict of step k as a function of the two previous states and the parameters
     (lagged contact data of x_{k-1}; BDF1 predictor xhat)."""
@@ -779,16 +805,39 @@ def drape_value_and_grad(loss_fn: Callable, fabric_or_stiffness, mold: Mold | st
     ``loss_fn(states (k, n, 3), params) -> scalar`` (jnp). ``grads`` dict: ``A`` and ``D``
     as entries (a1111, a2222, a1212, a1122 in the loss unit per N/m; d11, d22, d1212 per
     N*m) of the uniform stiffness, ``cut_angle`` per degree, ``mu`` (pass ``friction=True``
-    to get it at mu = 0), and ``fabric`` (a FabricSpec-shaped pytree, chained through
-    the homogenisation) when a FabricSpec or preset name was given.
+    to get it at mu = 0), ``fabric`` (a FabricSpec-shaped pytree, chained through
+    the homogenisation) when a FabricSpec or preset name was given, and ``mosaic``
+    (tile_fraction, stiff_factor, soft_factor) when ``mosaic=`` was passed.
     """
     res = drape(fabric_or_stiffness, mold, keep_lagged=True, **drape_kw)
     if not res.completed:
         raise JaxtexError(f"drape did not complete ({res.status}); no gradient")
     value, gp = trajectory_adjoint(res, loss_fn)
-    gA = np.asarray(jnp.sum(gp["material"].A, axis=0))
-    gD = np.asarray(jnp.sum(gp["material"].D, axis=0))
     out = {}
+    m = drape_kw.get("mosaic")
+    if m is None:
+        gA = np.asarray(jnp.sum(gp["material"].A, axis=0))
+        gD = np.asarray(jnp.sum(gp["material"].D, axis=0))
+    else:
+        # chain through the mosaic: per-element A_e = fac_e(layout) * A
+        mat = res.material
+        t_el = mat.A.shape[0]
+        A0 = jnp.asarray(res.settings["A_voigt_N_per_m"])
+        D0 = jnp.asarray(res.settings["D_voigt_N_m"])
+
+        def build(A, D, tf, sf, lf):
+            base = eqx.tree_at(lambda q: (q.A, q.D), mat,
+                               (jnp.broadcast_to(A, (t_el, 3, 3)),
+                                jnp.broadcast_to(D, (t_el, 3, 3))))
+            mm = _mosaic_material(base, res.mesh, m, tf, sf, lf)
+            return mm.A, mm.D
+
+        args = (A0, D0) + tuple(jnp.asarray(float(m[k])) for k in _MOSAIC_KEYS[1:])
+        _, vjp = jax.vjp(build, *args)
+        gA_, gD_, gtf, gsf, glf = vjp((gp["material"].A, gp["material"].D))
+        gA, gD = np.asarray(gA_), np.asarray(gD_)
+        out["mosaic"] = {"tile_fraction": float(gtf), "stiff_factor": float(gsf),
+                         "soft_factor": float(glf)}
     if "A" in wrt:
         out["A"] = {"a1111": float(gA[0, 0]), "a2222": float(gA[1, 1]),
                     "a1212": float(gA[2, 2]), "a1122": float(gA[0, 1] + gA[1, 0])}
