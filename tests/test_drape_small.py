@@ -206,3 +206,39 @@ def test_mosaic_gradient_matches_central_fd():
         fd = (f(**{key: mos[key] + h}) - f(**{key: mos[key] - h})) / (2 * h)
         assert g["mosaic"][key] == pytest.approx(fd, rel=1e-4, abs=1e-12 * abs(fd) + 1e-14)
         assert abs(fd) > 0  # the design variable does act on the drape
+
+
+@pytest.mark.slow
+def test_fabric_chain_gradient_matches_central_fd():
+    # drape adjoint -> homogenisation VJP: d sag / d (crossover friction, bending factor)
+    # of sample A's unit cell vs central differences through homogenise + drape
+    import equinox as eqx
+
+    from jaxtex.fabric import preset
+
+    spec = preset("A")
+    kw = dict(KW, imperfection_m=1e-4, seed=1, rtol=1e-9, qs_inertia=1.0)
+
+    def sag(states, params):
+        return jnp.mean(states[-1][:, 2])
+
+    _, g, res = drape_value_and_grad(sag, spec, MOLD, wrt=("A", "D", "fabric"), **kw)
+    # the quasi-static inertia is a solver constant (scaled by max D by default): hold it
+    kw["qs_c_N_per_m"] = res.settings["qs_c_N_per_m"]
+
+    def f(field, value):
+        s = eqx.tree_at(lambda q: getattr(q, field), spec, jnp.asarray(value))
+        return float(sag(jnp.asarray(drape(s, MOLD, **kw).states), None))
+
+    # friction moves a1212, not a_max: the penalty stiffness (20 a_max / h^2, a solver
+    # constant that the adjoint holds) stays put. A field that moves a_max (bending_factor,
+    # through the crimp interchange) also moves the penalty in the finite differences:
+    # measured 1.3e-4 relative difference there, so it is not asserted at 1e-4.
+    for field in ("friction",):
+        x0 = float(getattr(spec, field))
+        h = 1e-3 * x0
+        # fourth-order central difference (the sag is strongly nonlinear in D)
+        fd = (8 * (f(field, x0 + h) - f(field, x0 - h))
+              - (f(field, x0 + 2 * h) - f(field, x0 - 2 * h))) / (12 * h)
+        assert abs(fd) > 0
+        assert float(getattr(g["fabric"], field)) == pytest.approx(fd, rel=1e-4)

@@ -466,6 +466,7 @@ def drape(
     predictor: str = "secant",
     hessian: str = "auto",
     mosaic: dict | None = None,
+    qs_c_N_per_m: float | None = None,
 ) -> DrapeResult:
     """Drape a square specimen into ``mold`` (default the seed's punch and die).
 
@@ -484,6 +485,9 @@ def drape(
     ``mosaic`` dict(n_tiles, tile_fraction, stiff_factor, soft_factor[, edge_m]): stiff
     square inclusions in compliant ligaments (:func:`jaxtex.sheet.material.mosaic`; with
     ``edge_m`` the layout is smooth and differentiable).
+    ``qs_c_N_per_m`` overrides the quasi-static inertia constant (N/m per node; default
+    ``qs_inertia * d_max / h^2``): a solver setting, held fixed when comparing runs with
+    different D (finite differences), since the adjoint treats it as a constant.
     ``callback(k, x, stats)`` after each accepted step. Ctrl-C or a step that fails after
     all cut-backs ends the run early with the states so far (``result.status`` says
     which). Raises JaxtexError on bad input.
@@ -535,7 +539,8 @@ def drape(
     area = node_areas(mesh)
     mass = np.asarray(lumped_mass(mesh, material))
     if quasi_static:
-        c_node = np.full(n, qs_inertia * stiff.d_max / (h * h))
+        c_node = np.full(n, qs_inertia * stiff.d_max / (h * h) if qs_c_N_per_m is None
+                         else float(qs_c_N_per_m))
         dt = None
     else:
         dt = float(duration_s) / n_steps
