@@ -167,22 +167,25 @@ def assemble_pair_blocks(problem: Problem, pat: Pattern, x, params, load,
     With a ``cache`` dict (one per Newton solve: fixed params and load), the blocks of the
     terms with ``constant_hessian`` are computed on the first call and reused.
     """
-    total = None
-    const = None if cache is None else cache.get(("const", project))
+    def add(a, b):
+        return b if a is None else a + b
+
+    key = ("constant", project)
+    cached = cache is not None and key in cache
+    total = const = None
     for term, idx in zip(problem.terms, pat.term_pair_index, strict=True):
-        if idx is None or (const is not None and term.constant_hessian):
+        if idx is None or (cached and term.constant_hessian):
             continue
         blk = term_pair_blocks(term, x, params, load, idx, pat.n_pairs, project)
         if cache is not None and term.constant_hessian:
-            cache[("new", project)] = blk if ("new", project) not in cache else (
-                cache[("new", project)] + blk)
-            continue
-        total = blk if total is None else total + blk
-    if cache is not None and const is None:
-        const = cache.pop(("new", project), None)
-        cache[("const", project)] = const
-    if const is not None:
-        total = const if total is None else total + const
+            const = add(const, blk)
+        else:
+            total = add(total, blk)
+    if cache is not None:
+        if not cached:
+            cache[key] = const
+        if cache[key] is not None:
+            total = add(total, cache[key])
     if total is None:
         return np.zeros(pat.n_pairs * 9)
     return np.asarray(total).reshape(-1)
