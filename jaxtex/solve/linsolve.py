@@ -19,6 +19,7 @@ Backends (``JAXTEX_LINSOLVE`` = ``auto`` | ``cholmod`` | ``superlu`` overrides t
 from __future__ import annotations
 
 import os
+import sys
 
 import numpy as np
 import scipy.sparse as sp
@@ -27,7 +28,43 @@ import scipy.sparse.linalg as spla
 from jaxtex.errors import JaxtexError
 
 
+def _openblas_coretype() -> str | None:
+    """The OpenBLAS kernel family this CPU supports (from /proc/cpuinfo), or None.
+
+    cvxopt's wheel bundles OpenBLAS 0.3.15 built DYNAMIC_ARCH, which does not recognise
+    recent virtualised Xeons and falls back to its Prescott (SSE3) kernels. Measured on the
+    seed drape's 5 mm Hessian (24,843 DOF, 2-core CPU): CHOLMOD numeric factorisation
+    0.41-0.42 s with the detected kernels, 0.18-0.21 s with SkylakeX or Haswell forced.
+    """
+    try:
+        with open("/proc/cpuinfo") as fh:
+            flags = next((ln.split(":", 1)[1].split() for ln in fh
+                          if ln.startswith("flags")), [])
+    except OSError:
+        return None
+    if {"avx512f", "avx512dq", "avx512bw", "avx512vl"} <= set(flags):
+        return "SkylakeX"
+    if {"avx2", "fma"} <= set(flags):
+        return "Haswell"
+    return None
+
+
 def _have_cholmod() -> bool:
+    if "cvxopt" not in sys.modules and "OPENBLAS_CORETYPE" not in os.environ:
+        # OpenBLAS reads OPENBLAS_CORETYPE once, when its library is loaded: set it only
+        # while cvxopt loads its own copy (a user's setting wins; numpy and scipy, which
+        # carry their own OpenBLAS, are not affected)
+        core = _openblas_coretype()
+        if core is not None:
+            os.environ["OPENBLAS_CORETYPE"] = core
+            try:
+                return _import_cholmod()
+            finally:
+                del os.environ["OPENBLAS_CORETYPE"]
+    return _import_cholmod()
+
+
+def _import_cholmod() -> bool:
     try:
         import cvxopt.cholmod  # noqa: F401
     except ImportError:
