@@ -36,7 +36,6 @@ processes (the load average is recorded).
 from __future__ import annotations
 
 import argparse
-import inspect
 import json
 import os
 import platform
@@ -88,24 +87,18 @@ def fold_metrics(x_mould_frame: np.ndarray, mould, element_m: float, threshold_m
     return {k: m[k] for k in keep}
 
 
-def centre_pinned_build_problem(build_problem):
-    """``build_problem`` whose Problem also holds the centre node's x and y (not z).
+def centre_xy_mask(X: np.ndarray) -> np.ndarray:
+    """``drape(fixed_mask=...)``: hold the centre node's x and y (not z).
 
     Warp holds the centre node at the sphere's pole; without that, a frictionless sheet
     on a sphere is not stable (a 3 s BDF1 drape with a free centre slid off the ball).
-    The centre node's x, y are fixed Dirichlet DOFs (``Problem.with_dirichlet``), its z
-    rests on the pole through the contact, which is the same state at rest.
+    The centre node's z rests on the pole through the contact, which is the same state at
+    rest.
     """
-
-    def pinned(mesh, **kw):
-        problem = build_problem(mesh, **kw)
-        X = np.asarray(mesh.X)
-        c = int(np.argmin(np.linalg.norm(X, axis=1)))
-        mask = np.zeros((mesh.n_nodes, 3), bool)
-        mask[c, :2] = True
-        return problem.with_dirichlet(mask)
-
-    return pinned
+    c = int(np.argmin(np.linalg.norm(X, axis=1)))
+    mask = np.zeros((X.shape[0], 3), bool)
+    mask[c, :2] = True
+    return mask
 
 
 def bdf1_speeds(states: np.ndarray, loads: np.ndarray, duration_s: float) -> list[float]:
@@ -127,36 +120,27 @@ def run_jaxtex_side(mould, args) -> dict:
                  "a1212": peer_warp.A1212_N_PER_M, "a1122": A1122_N_PER_M,
                  "d11": peer_warp.BENDING_N_M, "d22": peer_warp.BENDING_N_M,
                  "areal_density": peer_warp.AREAL_DENSITY_KG_M2}
-    original = drape_mod.build_problem
     common = dict(g=9.81, mu=0.0, quasi_static=False, imperfection_m=args.imperfection,
                   seed=0, progress=False, mesh_pattern=args.mesh_pattern,
-                  penalty_smoothing_m=args.jaxtex_smoothing)
-    if "path_rtol" in inspect.signature(drape_mod.drape).parameters and args.jaxtex_path_rtol > 0:
+                  penalty_smoothing_m=args.jaxtex_smoothing, fixed_mask=centre_xy_mask)
+    if args.jaxtex_path_rtol > 0:
         # BDF1: the path is the dynamics, so every step to the same tolerance by default
         common["path_rtol"] = args.jaxtex_path_rtol
     warm = float("nan")
     if args.jaxtex_warmup:
         # jit warm-up on the same mesh (same shapes): one step, 10 Newton iterations, no
         # cut-backs; drape's own compile_s covers only one Newton iteration's kernels
-        drape_mod.build_problem = centre_pinned_build_problem(original)
         tw = time.perf_counter()
-        try:
-            drape_mod.drape(stiffness, mould, side_m=args.side, element_m=args.element,
-                            n_steps=1, duration_s=args.jaxtex_duration / args.jaxtex_steps,
-                            max_newton=10, max_cutbacks=0, **common)
-        finally:
-            drape_mod.build_problem = original
+        drape_mod.drape(stiffness, mould, side_m=args.side, element_m=args.element,
+                        n_steps=1, duration_s=args.jaxtex_duration / args.jaxtex_steps,
+                        max_newton=10, max_cutbacks=0, **common)
         warm = time.perf_counter() - tw
         print(f"  jaxtex jit warm-up: {warm:.1f} s", flush=True)
-    drape_mod.build_problem = centre_pinned_build_problem(original)
     t0 = time.perf_counter()
-    try:
-        res = drape_mod.drape(
-            stiffness, mould, side_m=args.side, element_m=args.element,
-            n_steps=args.jaxtex_steps, duration_s=args.jaxtex_duration, callback=_log_step,
-            max_newton=args.jaxtex_max_newton, **common)
-    finally:
-        drape_mod.build_problem = original
+    res = drape_mod.drape(
+        stiffness, mould, side_m=args.side, element_m=args.element,
+        n_steps=args.jaxtex_steps, duration_s=args.jaxtex_duration, callback=_log_step,
+        max_newton=args.jaxtex_max_newton, **common)
     total = time.perf_counter() - t0
     x = np.asarray(res.final)
     stats = res.step_stats

@@ -242,3 +242,32 @@ def test_fabric_chain_gradient_matches_central_fd():
               - (f(field, x0 + 2 * h) - f(field, x0 - 2 * h))) / (12 * h)
         assert abs(fd) > 0
         assert float(getattr(g["fabric"], field)) == pytest.approx(fd, rel=1e-4)
+
+
+def _centre_xy(X):
+    mask = np.zeros((X.shape[0], 3), bool)
+    mask[np.argmin(np.linalg.norm(X, axis=1)), :2] = True
+    return mask
+
+
+def test_fixed_mask_holds_dofs_and_adjoint_matches_fd():
+    # a sheet placed 8 mm off the pole of a frictionless ball would slide off; holding its
+    # centre node's x, y gives an equilibrium with a nonzero reaction at the held DOFs, so
+    # the adjoint must leave them out (a free-DOF adjoint would differ from the FD)
+    kw = dict(KW, imperfection_m=0.0, rtol=1e-10, path_rtol=1e-10, offset_m=(0.008, 0.0),
+              fixed_mask=_centre_xy, qs_c_N_per_m=1e-3)
+    val, g, res = drape_value_and_grad(_loss, BAL, MOLD, **kw)
+    assert res.completed
+    held = _centre_xy(np.asarray(res.mesh.X))
+    np.testing.assert_array_equal(res.states[:, held], np.broadcast_to(
+        res.x0[held], res.states[:, held].shape))
+    h = 1e-3 * BAL["a1212"]
+    fp, fm = (float(_loss(jnp.asarray(drape(dict(BAL, a1212=BAL["a1212"] + s * h), MOLD,
+                                            **kw).states), None)) for s in (1, -1))
+    assert g["A"]["a1212"] == pytest.approx((fp - fm) / (2 * h), rel=1e-4)
+
+
+def test_fixed_mask_bad_shape_one_line():
+    with pytest.raises(JaxtexError, match="fixed_mask") as ei:
+        drape(BAL, MOLD, fixed_mask=np.zeros((3, 3), bool), **KW)
+    assert "\n" not in str(ei.value)

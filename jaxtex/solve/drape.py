@@ -467,6 +467,7 @@ def drape(
     hessian: str = "auto",
     mosaic: dict | None = None,
     qs_c_N_per_m: float | None = None,
+    fixed_mask=None,
 ) -> DrapeResult:
     """Drape a square specimen into ``mold`` (default the seed's punch and die).
 
@@ -488,6 +489,9 @@ def drape(
     ``qs_c_N_per_m`` overrides the quasi-static inertia constant (N/m per node; default
     ``qs_inertia * d_max / h^2``): a solver setting, held fixed when comparing runs with
     different D (finite differences), since the adjoint treats it as a constant.
+    ``fixed_mask``: DOFs held at their start position, an (n, 3) bool array over the mesh
+    nodes or a callable ``f(X) -> (n, 3) bool`` of the (n, 2) reference positions X (m) (e.g. the
+    centre node's x and y, to hold a sheet on a sphere's pole).
     ``callback(k, x, stats)`` after each accepted step. Ctrl-C or a step that fails after
     all cut-backs ends the run early with the states so far (``result.status`` says
     which). Raises JaxtexError on bad input.
@@ -536,6 +540,9 @@ def drape(
               "delta": jnp.asarray(float(penalty_smoothing_m)),
               "eps_friction": jnp.asarray(float(friction_eps_m))}
     problem = build_problem(mesh, g=float(g), friction=use_friction)
+    fixed = _fixed_mask(fixed_mask, mesh)
+    if fixed is not None:
+        problem = problem.with_dirichlet(fixed)
     area = node_areas(mesh)
     mass = np.asarray(lumped_mass(mesh, material))
     if quasi_static:
@@ -623,6 +630,8 @@ def drape(
                 t1 = time.perf_counter()
                 xs = predict(x_prev, x_pp, t_try, t_prev, t_pp, mold, contact_gap_m,
                              secant=predictor == "secant")
+                if fixed is not None:
+                    xs = np.where(fixed, x0, xs)
                 final = abs(t_try - 1.0) < 1e-12
                 res = newton_drape(problem, xs, params, load,
                                    gtol=gtol if final else gtol_path,
@@ -694,6 +703,19 @@ def drape(
 
 class _StepFailed(Exception):
     pass
+
+
+def _fixed_mask(fixed_mask, mesh) -> np.ndarray | None:
+    """drape()'s ``fixed_mask`` as an (n, 3) bool array (None: nothing held)."""
+    if fixed_mask is None:
+        return None
+    if callable(fixed_mask):
+        fixed_mask = fixed_mask(np.asarray(mesh.X))
+    fm = np.asarray(fixed_mask)
+    if fm.shape != (mesh.n_nodes, 3) or fm.dtype != bool:
+        raise JaxtexError(f"fixed_mask must be a bool array of shape ({mesh.n_nodes}, 3) "
+                          f"(mesh nodes x xyz), got {fm.dtype} {fm.shape}")
+    return fm if fm.any() else None
 
 
 # ----------------------------------------------------------------------------- adjoint
@@ -789,7 +811,8 @@ def trajectory_adjoint(result: DrapeResult, loss_fn: Callable, params=None):
         xkm2 = X[k - 2] if k >= 2 else X[0]
         aux = aux_of(k)
         load = _step_load_jit(X[k - 1], xkm2, params, aux)
-        Hk, red = hessian_matrix(problem, X[k], params, load, project=False)
+        Hk, red = hessian_matrix(problem, X[k], params, load, project=False,
+                                 fixed_mask=problem.fixed_mask)
         rhs = np.asarray(dL_dx[k - 1] + w_next[k]).reshape(-1)[red.free_dofs]
         lam_k = solve_hessian(Hk, red, rhs)
         lam_full = np.zeros(X[k].size)
