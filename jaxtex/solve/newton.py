@@ -40,7 +40,8 @@ class NewtonOptions(eqx.Module):
     ``mu * mean(diag)`` grown by 100x until the line search succeeds; 'projected' always
     projects; 'exact' never projects (shift until positive definite). ``project=False``
     means 'exact'. In 'auto', after the exact Hessian was found indefinite it is skipped
-    for 2, 4, ... up to 8 iterations (a buckling transient), and tried again after that.
+    for 2, 4, ... up to ``max_exact_skip`` iterations (a buckling transient), and tried
+    again after that.
 
     ``max_step`` (m) caps the largest DOF change of a Newton direction (a trust region
     against floppy fold modes); with ``extrapolate`` a full step that lowered the energy
@@ -60,6 +61,7 @@ class NewtonOptions(eqx.Module):
     hessian: str = "auto"
     max_cutbacks: int = 8
     max_step: float = float("inf")
+    max_exact_skip: int = 8
     extrapolate: bool = False
     verbose: bool = False
 
@@ -257,7 +259,8 @@ def minimize(energy_fn: Problem | Callable, x0, params, *, fixed_mask=None,
                     n_projected += 1
                     mu = mu_k
                     if mode == "auto" and len(kinds) == 2:
-                        skip_exact, skip_next = skip_next, min(2 * skip_next, 8)
+                        skip_exact, skip_next = skip_next, min(2 * skip_next,
+                                                                opts.max_exact_skip)
                 elif mode == "auto":
                     skip_next = 2
                 break
