@@ -99,8 +99,12 @@ def test_mirrored_cut_angles():
 
 
 def test_friction_off_equals_mu_zero():
-    a = drape(BAL, MOLD, imperfection_m=2e-4, **KW)
-    b = drape(BAL, MOLD, imperfection_m=2e-4, friction=True, mu=0.0, **KW)
+    # without the saddle escape: the sheet on the pole of a frictionless ball is a saddle,
+    # and the escape (a slide off the pole, resisted by the quasi-static inertia) turns
+    # round-off differences of the two energies into 4e-7 m, inside the force tolerance
+    kw = dict(KW, imperfection_m=2e-4, escape_saddles=0)
+    a = drape(BAL, MOLD, **kw)
+    b = drape(BAL, MOLD, friction=True, mu=0.0, **kw)
     np.testing.assert_allclose(a.final, b.final, atol=1e-9)
 
 
@@ -271,3 +275,18 @@ def test_fixed_mask_bad_shape_one_line():
     with pytest.raises(JaxtexError, match="fixed_mask") as ei:
         drape(BAL, MOLD, fixed_mask=np.zeros((3, 3), bool), **KW)
     assert "\n" not in str(ei.value)
+
+
+def test_saddle_escape_leaves_the_pole_of_a_frictionless_ball():
+    # a sheet on the pole of a frictionless ball under gravity is a force balance but not
+    # a minimum (sliding lowers the weight's potential); the exact Hessian tells, and the
+    # escape slides it to a stable state of lower incremental potential
+    kw = dict(KW, imperfection_m=2e-4)
+    stay = drape(BAL, MOLD, escape_saddles=0, **kw)
+    slide = drape(BAL, MOLD, **kw)
+    assert stay.step_stats[-1]["stable"] is False
+    assert slide.step_stats[-1]["stable"] is True
+    assert slide.step_stats[-1]["saddle_escapes"] >= 1
+    assert slide.step_stats[-1]["energy_J"] < stay.step_stats[-1]["energy_J"]
+    shift = np.linalg.norm(np.mean(slide.final[:, :2] - stay.final[:, :2], axis=0))
+    assert shift > 1e-4  # slid off the pole by more than the penalty tolerance

@@ -153,3 +153,32 @@ def test_dense_callable_energy():
     assert res.converged and res.iterations <= 2
     assert np.allclose(res.x[1:], np.asarray(p)[1:], atol=1e-12)
     assert np.all(res.x[0] == 0)
+
+
+@pytest.mark.parametrize("hessian", ["auto", "projected"])
+def test_check_stability_tells_minimum_from_saddle(hessian):
+    # E = (x^2 - 1)^2 + y^2 + z^2: x = 0 is a stationary point with Hessian diag(-4, 2, 2)
+    # (a saddle), x = +-1 minima with diag(8, 2, 2)
+    def energy(x, params):
+        return (x[0, 0] ** 2 - 1.0) ** 2 + x[0, 1] ** 2 + x[0, 2] ** 2
+
+    opts = NewtonOptions(rtol=1e-10, atol=1e-12, hessian=hessian, check_stability=True)
+    at_saddle = minimize(energy, np.zeros((1, 3)), None, options=opts)
+    assert at_saddle.converged and at_saddle.stable is False
+    to_min = minimize(energy, np.array([[0.3, 0.2, -0.1]]), None, options=opts)
+    assert to_min.converged and to_min.stable is True
+    assert to_min.x[0, 0] == pytest.approx(1.0, abs=1e-8)
+    assert minimize(energy, np.zeros((1, 3)), None).stable is None  # not asked
+
+
+def test_escape_saddles_reaches_a_minimum():
+    # the same double well started exactly at its saddle: the escape leaves it along the
+    # negative-curvature direction x and converges to a minimum x = +-1
+    def energy(x, params):
+        return (x[0, 0] ** 2 - 1.0) ** 2 + x[0, 1] ** 2 + x[0, 2] ** 2
+
+    opts = NewtonOptions(rtol=0.0, atol=1e-10, escape_saddles=2, max_step=0.5)
+    r = minimize(energy, np.zeros((1, 3)), None, options=opts)
+    assert r.converged and r.stable is True and r.saddle_escapes == 1
+    assert abs(r.x[0, 0]) == pytest.approx(1.0, abs=1e-8)
+    assert r.energy < 1.0  # below the saddle's energy

@@ -163,6 +163,7 @@ def write_outputs(res, out_dir, *, name: str = "drape", vtu: bool = True) -> dic
         "fold_count_wall": w["fold_count_wall"],
         "max_fold_amplitude_m": w["max_fold_amplitude_m"],
         "sector_amplitude_m": w["sector_amplitude_m"],
+        "final_state_stable": res.step_stats[-1].get("stable") if res.step_stats else None,
         "max_penetration_m": float(np.max(res.max_penetration_m))
         if len(res.max_penetration_m) else 0.0,
         "punch_force_N": float(res.contact_force_N[-1, 0, 2]) if len(res.states) else 0.0,

@@ -259,7 +259,8 @@ def node_areas(mesh):
 
 
 def newton_drape(problem, x0, params, load, *, gtol: float, max_iter: int = 60,
-                 max_step: float = 0.005, callback=None, hessian: str = "auto") -> StepResult:
+                 max_step: float = 0.005, callback=None, hessian: str = "auto",
+                 escape_saddles: int = 0) -> StepResult:
     """One drape step: :func:`jaxtex.solve.newton.minimize` with an absolute force tolerance
     ``gtol`` (N), Newton directions capped at ``max_step`` m per node, step doubling, and
     the exact Hessian whenever it is positive definite (quadratic convergence near a stable
@@ -268,7 +269,8 @@ def newton_drape(problem, x0, params, load, *, gtol: float, max_iter: int = 60,
     from jaxtex.solve.newton import NewtonOptions, minimize
 
     opts = NewtonOptions(rtol=0.0, atol=gtol, max_iter=max_iter, max_step=max_step,
-                         extrapolate=True, hessian=hessian, max_line_search=25)
+                         extrapolate=True, hessian=hessian, max_line_search=25,
+                         check_stability=True, escape_saddles=escape_saddles)
     return minimize(problem, x0, params, options=opts, load=load, callback=callback)
 
 
@@ -282,8 +284,11 @@ class DrapeResult:
     * ``states`` (k, n, 3): node positions (m, mould frame) after each accepted step,
       ``loads`` (k,) their load parameters t, ``stroke_m`` (k,) punch travel;
       ``x0`` (n, 3) the imperfect flat start.
-    * ``step_stats``: per accepted step dict(t, newton_iterations, residual, cutbacks,
-      seconds, converged, message).
+    * ``step_stats``: per accepted step dict(t, newton_iterations, factorizations,
+      residual, cutbacks, seconds, converged, message, stable); ``stable`` says whether the
+      exact Hessian of the step's potential is positive definite at the solved state (a
+      local minimum) or not (a saddle: a converged force balance that an unstable mode
+      would leave, typically a fold one element wide about to snap).
     * ``contact_force_N`` (k, n_bodies, 3): total force of the sheet on each body;
       ``max_penetration_m`` (k,); ``energies`` dict name -> (k,) J.
     * ``mesh``, ``material`` (H2's SheetMesh, SheetMaterial), ``mold``, ``params`` (the
@@ -468,6 +473,7 @@ def drape(
     mosaic: dict | None = None,
     qs_c_N_per_m: float | None = None,
     fixed_mask=None,
+    escape_saddles: int = 4,
 ) -> DrapeResult:
     """Drape a square specimen into ``mold`` (default the seed's punch and die).
 
@@ -492,6 +498,10 @@ def drape(
     ``fixed_mask``: DOFs held at their start position, an (n, 3) bool array over the mesh
     nodes or a callable ``f(X) -> (n, 3) bool`` of the (n, 2) reference positions X (m) (e.g. the
     centre node's x and y, to hold a sheet on a sphere's pole).
+    ``escape_saddles``: when the final state is a saddle of the potential (its exact
+    Hessian is indefinite: a force balance that an unstable mode would leave), leave it
+    along the most negative curvature direction and minimise again, up to that many times
+    (0: keep the first balance found); ``step_stats[-1]["stable"]`` says what was reached.
     ``callback(k, x, stats)`` after each accepted step. Ctrl-C or a step that fails after
     all cut-backs ends the run early with the states so far (``result.status`` says
     which). Raises JaxtexError on bad input.
@@ -578,7 +588,8 @@ def drape(
         path_rtol = rtol if (float(mu) > 0 or not quasi_static) else 10.0 * float(rtol)
     gtol_path = max(float(path_rtol) * stiff.a_max * h, gtol)
     settings.update(rtol=float(rtol), path_rtol=float(path_rtol), gtol_N=gtol,
-                    gtol_path_N=gtol_path, max_newton=int(max_newton), hessian=hessian,
+                    escape_saddles=int(escape_saddles), gtol_path_N=gtol_path,
+                    max_newton=int(max_newton), hessian=hessian,
                     predictor=predictor, penalty_smoothing_m=float(penalty_smoothing_m))
     mstep = 0.5 * h if max_step_m is None else float(max_step_m)
 
@@ -636,7 +647,8 @@ def drape(
                 res = newton_drape(problem, xs, params, load,
                                    gtol=gtol if final else gtol_path,
                                    max_iter=max_newton, max_step=mstep,
-                                   callback=newton_callback, hessian=hessian)
+                                   callback=newton_callback, hessian=hessian,
+                                   escape_saddles=int(escape_saddles) if final else 0)
                 sec = time.perf_counter() - t1
                 if res.converged and np.all(np.isfinite(res.x)):
                     break
@@ -657,6 +669,7 @@ def drape(
                       failed_line_searches=int(res.failed_line_searches),
                       residual=float(res.residual_norm), cutbacks=cut, seconds=sec,
                       converged=bool(res.converged), message=res.message,
+                      stable=res.stable, saddle_escapes=int(res.saddle_escapes),
                       energy_J=float(res.energy))
             states.append(x)
             loads.append(t_try)

@@ -12,7 +12,9 @@ The energy decreases monotonically. Optional inertia (BDF1) adds
 
 from __future__ import annotations
 
+import dataclasses
 import time
+import warnings
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
@@ -47,6 +49,15 @@ class NewtonOptions(eqx.Module):
     against floppy fold modes); with ``extrapolate`` a full step that lowered the energy
     is doubled while the energy keeps falling (up to ``max_step``): the projected Hessian
     over-estimates the curvature along buckling modes.
+
+    ``check_stability``: on convergence, say whether the exact Hessian at the solution is
+    positive definite (a stable equilibrium, ``StepResult.stable``; one more factorisation
+    unless the last Newton step already factored the exact Hessian). ``escape_saddles``
+    (implies the check): up to that many times, a solution that is a saddle is left along
+    its most negative curvature direction (LOBPCG on the exact Hessian, preconditioned by
+    the factored PSD one), by the amplitude of lowest energy among 2^-k ``max_step``,
+    k = -1..24, and minimised again (same force tolerance). A failed escape returns
+    the saddle with ``stable=False``.
     """
 
     rtol: float = 1e-9
@@ -63,6 +74,8 @@ class NewtonOptions(eqx.Module):
     max_step: float = float("inf")
     max_exact_skip: int = 8
     extrapolate: bool = False
+    check_stability: bool = False
+    escape_saddles: int = 0
     verbose: bool = False
 
 
@@ -82,6 +95,8 @@ class StepResult:
     projected_iterations: int = 0
     factorizations: int = 0
     failed_line_searches: int = 0
+    stable: bool | None = None  # exact Hessian PD at x (with check_stability), else None
+    saddle_escapes: int = 0
 
 
 def _inertia_energy(x, c, xhat):
@@ -166,8 +181,7 @@ def minimize(energy_fn: Problem | Callable, x0, params, *, fixed_mask=None,
         return StepResult(x, False, 0, float("nan"), E, "non-finite energy at x0",
                           energies, residuals, time.perf_counter() - t0)
     if g0 <= opts.atol:
-        return StepResult(x, True, 0, g0, E, "converged (initial)", energies, residuals,
-                          time.perf_counter() - t0)
+        converged, msg = True, "converged (initial)"
     mode = opts.hessian if opts.project else "exact"
     if mode not in ("auto", "exact", "projected"):
         raise JaxtexError(f"NewtonOptions.hessian must be auto/exact/projected, got {mode!r}")
@@ -176,6 +190,7 @@ def minimize(energy_fn: Problem | Callable, x0, params, *, fixed_mask=None,
     n_projected = 0
     stats = {"factor": 0, "ls_fail": 0}
     skip_exact, skip_next = 0, 2
+    last_kind = None
 
     def energy(y):
         return float(_energy(problem, jnp.asarray(y), params, load, c, xhat))
@@ -235,7 +250,7 @@ def minimize(energy_fn: Problem | Callable, x0, params, *, fixed_mask=None,
                 xt, Et, alpha = xe, Ee, 2.0 * alpha
         return alpha, xt, Et
 
-    for it in range(1, opts.max_iter + 1):
+    for it in range(1, 0 if converged else opts.max_iter + 1):
         kinds = ["exact", "projected"] if mode == "auto" else [mode]
         if mode == "auto" and skip_exact > 0:
             kinds = ["projected"]
@@ -271,6 +286,7 @@ def minimize(energy_fn: Problem | Callable, x0, params, *, fixed_mask=None,
                 msg = "line search failed at maximum regularisation"
             break
         alpha, x, E_new = step
+        last_kind = kind
         moved = alpha * float(np.max(np.abs(dx)))
         E_old = E
         E, g = eg(x)
@@ -296,7 +312,82 @@ def minimize(energy_fn: Problem | Callable, x0, params, *, fixed_mask=None,
         if moved <= opts.xtol and alpha == 1.0:
             converged, msg = True, "converged (step)"
             break
-    return StepResult(x=x, converged=converged, iterations=it, residual_norm=residuals[-1],
-                      energy=E, message=msg, energies=energies, residuals=residuals,
-                      time_s=time.perf_counter() - t0, projected_iterations=n_projected,
-                      factorizations=stats["factor"], failed_line_searches=stats["ls_fail"])
+    stable = K = None
+    if (opts.check_stability or opts.escape_saddles > 0) and converged:
+        if mode == "auto" and last_kind == "exact":
+            stable = True  # factored positive definite one step before x
+        else:
+            K = red.matrix(assemble_pair_blocks(problem, pat, jnp.asarray(x), params, load,
+                                                False, hess_cache))
+            if c is not None:
+                K.data[red.diag_pos] += np.asarray(c).reshape(-1)[free]
+            stats["factor"] += 1
+            stable = bool(solver.factor(K.data))
+    res = StepResult(x=x, converged=converged, iterations=it, residual_norm=residuals[-1],
+                     energy=E, message=msg, energies=energies, residuals=residuals,
+                     time_s=time.perf_counter() - t0, projected_iterations=n_projected,
+                     factorizations=stats["factor"], failed_line_searches=stats["ls_fail"],
+                     stable=stable)
+    if stable is False and opts.escape_saddles > 0:
+        d = _negative_curvature(problem, pat, red, K, x, params, load, c, hess_cache)
+        if d is not None:
+            res = _escape(problem, res, d, params, load, inertia, fm, opts, gtol,
+                          lambda y: float(_energy(problem, jnp.asarray(y), params, load, c,
+                                                  xhat)))
+    return res
+
+
+def _negative_curvature(problem, pat, red, K, x, params, load, c, cache):
+    """Unit (max-norm) direction (n, 3) of the most negative curvature of the free-DOF
+    Hessian K at x (LOBPCG, preconditioned by the factored PSD Hessian), or None."""
+    import scipy.sparse.linalg as spla
+
+    if K.shape[0] <= 64:
+        w, V = np.linalg.eigh(K.toarray())
+    else:
+        P = red.matrix(assemble_pair_blocks(problem, pat, jnp.asarray(x), params, load, True,
+                                            cache))
+        if c is not None:
+            P.data[red.diag_pos] += np.asarray(c).reshape(-1)[red.free_dofs]
+        P.data[red.diag_pos] += 1e-8 * float(np.mean(np.abs(P.data[red.diag_pos])))
+        solver = red.solver()
+        M = (spla.LinearOperator(K.shape, matvec=lambda b: solver.solve(np.ravel(b)),
+                                 dtype=np.float64) if solver.factor(P.data) else None)
+        X0 = np.random.default_rng(0).standard_normal((K.shape[0], 3))
+        with warnings.catch_warnings():
+            # a direction of negative Rayleigh quotient is all the escape needs
+            warnings.simplefilter("ignore", UserWarning)
+            w, V = spla.lobpcg(K, X0, M=M, largest=False, tol=1e-4, maxiter=200)
+    j = int(np.argmin(w))
+    if not w[j] < 0:
+        return None
+    v = np.zeros(x.size)
+    v[red.free_dofs] = V[:, j]
+    return (v / np.max(np.abs(v))).reshape(x.shape)
+
+
+def _escape(problem, res: StepResult, v, params, load, inertia, fm, opts, gtol, energy):
+    """Leave the saddle ``res.x`` along ``v`` and minimise again (see NewtonOptions)."""
+    scale = opts.max_step if np.isfinite(opts.max_step) else 1e-2 * float(np.ptp(res.x))
+    # the negative curvature may hold over a tiny range only (a node on a mould edge,
+    # within the contact smoothing width): the lowest energy on a geometric grid of
+    # amplitudes from 2 max_step down to 2^-24 of it, both signs
+    E_try, a = min((energy(res.x + s * f * scale * v), s * f * scale)
+                   for f in 2.0 ** -np.arange(-1, 25) for s in (1.0, -1.0))
+    if not E_try < res.energy:
+        return res
+    sub = eqx.tree_at(lambda o: (o.rtol, o.atol, o.escape_saddles), opts,
+                      (0.0, gtol, opts.escape_saddles - 1))
+    r2 = minimize(problem, res.x + a * v, params, fixed_mask=fm, options=sub, load=load,
+                  inertia=inertia)
+    if not r2.converged:
+        res.message += f"; a saddle escape did not converge ({r2.message})"
+        return res
+    return dataclasses.replace(
+        r2, iterations=res.iterations + r2.iterations,
+        energies=res.energies + r2.energies, residuals=res.residuals + r2.residuals,
+        time_s=res.time_s + r2.time_s,
+        projected_iterations=res.projected_iterations + r2.projected_iterations,
+        factorizations=res.factorizations + r2.factorizations,
+        failed_line_searches=res.failed_line_searches + r2.failed_line_searches,
+        saddle_escapes=1 + r2.saddle_escapes)
