@@ -2,7 +2,7 @@
 100 mm stroke) at 10 mm and 5 mm elements; wall time, compile time, peak memory, fold
 count, penetration, and one adjoint gradient relative to the forward solve.
 
-    python benchmarks/bench_drape.py [--only-10mm] [--steps N] [--no-grad]
+    python benchmarks/bench_drape.py [--only-10mm] [--steps N] [--no-grad] [--repeat N]
 
 Every run uses :func:`jaxtex.solve.drape.drape`'s defaults (what ``jaxtex drape`` does)
 unless ``--steps`` overrides the number of load steps.
@@ -23,7 +23,7 @@ import time
 import numpy as np
 
 import jaxtex  # noqa: F401
-from jaxtex.metrics import wrinkle_metrics
+from jaxtex.metrics import self_intersections, wrinkle_metrics
 from jaxtex.mold import punch_die
 from jaxtex.solve.drape import drape, drape_value_and_grad, resolve_stiffness
 
@@ -63,6 +63,11 @@ def run(element_m, n_steps, grad, stiff):
                max_fold_amplitude_m=w["max_fold_amplitude_m"],
                max_penetration_m=float(np.max(res.max_penetration_m)),
                stroke_reached_m=float(res.stroke_m[-1]) if len(res.stroke_m) else 0.0,
+               self_intersecting_triangle_pairs=self_intersections(
+                   res.final, np.asarray(res.mesh.tris))["count"],
+               final_state_stable=res.step_stats[-1].get("stable") if res.step_stats else None,
+               saddle_escapes=int(sum(s.get("saddle_escapes", 0) for s in res.step_stats)),
+               iterations_per_step=[int(s["newton_iterations"]) for s in res.step_stats],
                peak_rss_gb=peak_rss_gb())
     if grad and res.completed:
         import jax.numpy as jnp
@@ -78,31 +83,50 @@ def run(element_m, n_steps, grad, stiff):
     return row
 
 
+def _cvxopt_openblas_core():
+    """The kernel family of cvxopt's bundled OpenBLAS (what CHOLMOD's BLAS runs)."""
+    try:
+        import ctypes
+        import glob
+
+        import cvxopt
+
+        libs = glob.glob(os.path.join(os.path.dirname(cvxopt.__file__), os.pardir,
+                                      "cvxopt.libs", "libopenblas*"))
+        lib = ctypes.CDLL(libs[0])
+        lib.openblas_get_corename.restype = ctypes.c_char_p
+        return lib.openblas_get_corename().decode()
+    except Exception:  # noqa: BLE001 - informational only
+        return None
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser()
     ap.add_argument("--only-10mm", action="store_true")
     ap.add_argument("--steps", type=int, default=None, help="load steps (default: drape's)")
     ap.add_argument("--no-grad", action="store_true")
+    ap.add_argument("--repeat", type=int, default=1,
+                    help="runs per element size (the spread of the wall time)")
     ap.add_argument("--out", default=os.path.join(os.path.dirname(__file__), "results",
                                                   "drape.json"))
     a = ap.parse_args(argv)
     stiff, src = sample_a()
-    rows = [run(0.010, a.steps, not a.no_grad, stiff)]
+    rows = [run(0.010, a.steps, not a.no_grad and i == 0, stiff) for i in range(a.repeat)]
     if not a.only_10mm:
-        rows.append(run(0.005, a.steps, False, stiff))
+        rows += [run(0.005, a.steps, False, stiff) for _ in range(a.repeat)]
     targets = {"10mm_wall_s": 30.0, "5mm_wall_s": 180.0, "peak_rss_gb": 4.0,
                "adjoint_over_forward": 3.0}
     from jaxtex.solve.linsolve import backend_name
 
     out = dict(case="450 mm sample A into punch_die, 100 mm stroke", stiffness=src,
                cpu_count=os.cpu_count(), load_average=os.getloadavg(), targets=targets,
-               linear_solver=backend_name(),
+               linear_solver=backend_name(), openblas_coretype=_cvxopt_openblas_core(),
                runs=rows)
     os.makedirs(os.path.dirname(a.out), exist_ok=True)
     with open(a.out, "w") as fh:
         json.dump(out, fh, indent=2)
     keys = ["element_m", "nodes", "status", "solve_s", "compile_s", "newton_iterations",
-            "ms_per_iteration",
+            "ms_per_iteration", "final_state_stable",
             "fold_count", "max_fold_amplitude_m", "max_penetration_m", "peak_rss_gb",
             "adjoint_over_forward"]
     print(" | ".join(keys))

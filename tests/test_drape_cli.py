@@ -44,6 +44,9 @@ def test_case_end_to_end(tmp_path, capsys):
     for k in ("seconds", "elements", "fold_count", "max_fold_amplitude_m",
               "max_penetration_m", "files"):
         assert k in s
+    # a 6 mm stroke on a 300 mm sheet: a shallow dome, no fold passes through another
+    assert s["self_intersecting_triangle_pairs"] == 0
+    assert s["final_state_stable"] in (True, False)
     for f in s["files"]:
         assert os.path.isfile(out / f), f
     st = load_states(out / "states.npz")

@@ -122,7 +122,7 @@ def write_outputs(res, out_dir, *, name: str = "drape", vtu: bool = True) -> dic
     from jaxtex.io.ply import write_ply
     from jaxtex.io.states import save_states
     from jaxtex.io.vtu import write_vtu_series
-    from jaxtex.metrics import wrinkle_metrics
+    from jaxtex.metrics import self_intersections, wrinkle_metrics
     from jaxtex.plot.drape import height_map_png, side_view_png
 
     os.makedirs(out_dir, exist_ok=True)
@@ -164,6 +164,7 @@ def write_outputs(res, out_dir, *, name: str = "drape", vtu: bool = True) -> dic
         "max_fold_amplitude_m": w["max_fold_amplitude_m"],
         "sector_amplitude_m": w["sector_amplitude_m"],
         "final_state_stable": res.step_stats[-1].get("stable") if res.step_stats else None,
+        "self_intersecting_triangle_pairs": self_intersections(final, tris)["count"],
         "max_penetration_m": float(np.max(res.max_penetration_m))
         if len(res.max_penetration_m) else 0.0,
         "punch_force_N": float(res.contact_force_N[-1, 0, 2]) if len(res.states) else 0.0,

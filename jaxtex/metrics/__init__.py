@@ -1,5 +1,7 @@
-"""Wrinkle metrics of formed sheets (fold count, amplitudes, ring profiles)."""
+"""Wrinkle metrics of formed sheets (fold count, amplitudes, ring profiles) and the
+self-intersection check of folds (the sheet model has no self-contact)."""
 
+from jaxtex.metrics.intersections import self_intersections
 from jaxtex.metrics.wrinkles import (
     fold_measure,
     region_radii,
@@ -10,4 +12,4 @@ from jaxtex.metrics.wrinkles import (
 )
 
 __all__ = ["fold_measure", "region_radii", "ring_profile", "ring_profile_smooth",
-           "surface_deviation", "wrinkle_metrics"]
+           "self_intersections", "surface_deviation", "wrinkle_metrics"]
