@@ -141,7 +141,9 @@ def write_outputs(res, out_dir, *, name: str = "drape", vtu: bool = True) -> dic
     write_ply(os.path.join(out_dir, "final.ply"), final, binary=True,
               comment=f"jaxtex drape {name}: final surface, mould frame, m")
     files.append("final.ply")
+    crossings = self_intersections(final, tris)
     height_map_png(os.path.join(out_dir, "height_map.png"), final, tris,
+                   crossings=crossings["points"],
                    title=f"{name}: height map (stroke {res.stroke_m[-1] * 1e3:.0f} mm)"
                    if len(res.stroke_m) else name)
     t_final = float(res.loads[-1]) if len(res.loads) else 0.0
@@ -164,7 +166,7 @@ def write_outputs(res, out_dir, *, name: str = "drape", vtu: bool = True) -> dic
         "max_fold_amplitude_m": w["max_fold_amplitude_m"],
         "sector_amplitude_m": w["sector_amplitude_m"],
         "final_state_stable": res.step_stats[-1].get("stable") if res.step_stats else None,
-        "self_intersecting_triangle_pairs": self_intersections(final, tris)["count"],
+        "self_intersecting_triangle_pairs": crossings["count"],
         "max_penetration_m": float(np.max(res.max_penetration_m))
         if len(res.max_penetration_m) else 0.0,
         "punch_force_N": float(res.contact_force_N[-1, 0, 2]) if len(res.states) else 0.0,

@@ -14,14 +14,22 @@ def _plt():
     return plt
 
 
-def height_map_png(path, x, tris, *, title: str = "", dpi: int = 120) -> str:
-    """Top view (x, y in mm) of the surface ``x`` (n, 3) coloured by height z (mm)."""
+def height_map_png(path, x, tris, *, title: str = "", dpi: int = 120,
+                   crossings=None) -> str:
+    """Top view (x, y in mm) of the surface ``x`` (n, 3) coloured by height z (mm);
+    ``crossings`` (m, 3) m, if given and not empty, marks where the sheet passes through
+    itself (:func:`jaxtex.metrics.self_intersections`)."""
     plt = _plt()
     x = np.asarray(x) * 1e3
     fig, ax = plt.subplots(figsize=(6.4, 5.4))
     tc = ax.tripcolor(x[:, 0], x[:, 1], np.asarray(tris), x[:, 2], shading="gouraud",
                       cmap="viridis")
     fig.colorbar(tc, ax=ax, label="height z (mm)")
+    if crossings is not None and len(crossings):
+        c = np.asarray(crossings) * 1e3
+        ax.plot(c[:, 0], c[:, 1], "r.", ms=2,
+                label=f"sheet passes through itself ({len(c)} edge crossings)")
+        ax.legend(loc="upper right", fontsize=7)
     ax.set_aspect("equal")
     ax.set_xlabel("x (mm)")
     ax.set_ylabel("y (mm)")
