@@ -108,11 +108,10 @@ def test_centre_pin_holds_only_the_centre_node_in_plane():
     import bench_peer_sphere as b
 
     from jaxtex.sheet.mesh import square_mesh
-    from jaxtex.solve.drape import build_problem
 
     mesh = square_mesh(0.2, 0.02, "diagonal")
-    p = b.centre_pinned_build_problem(build_problem)(mesh, g=9.81, friction=False)
-    fm = np.asarray(p.fixed_mask)
+    fm = b.centre_xy_mask(np.asarray(mesh.X))
     c = int(np.argmin(np.linalg.norm(np.asarray(mesh.X), axis=1)))
+    assert fm.shape == (mesh.n_nodes, 3)
     assert fm.sum() == 2 and fm[c, 0] and fm[c, 1] and not fm[c, 2]
     np.testing.assert_allclose(np.asarray(mesh.X)[c], [0.0, 0.0], atol=1e-15)

@@ -9,8 +9,9 @@ Backends (``JAXTEX_LINSOLVE`` = ``auto`` | ``cholmod`` | ``superlu`` overrides t
 * ``cholmod``: supernodal Cholesky of SuiteSparse through ``cvxopt.cholmod`` (installed by
   the optional ``cholmod`` extra; cvxopt is GPL-3, so it stays optional for this Apache-2.0
   package). Measured on the seed drape's 6,348-DOF Hessian (2-core CPU): numeric
-  factorisation 26 ms vs 102 ms for SuperLU, solve 2 ms vs 4 ms. A failed Cholesky is
-  the positive-definiteness test.
+  factorisation 19-30 ms (OpenBLAS kernels forced, :func:`_openblas_coretype`) vs
+  102 ms for SuperLU, solve 2 ms vs 4 ms. A failed Cholesky is the
+  positive-definiteness test.
 * ``superlu``: ``scipy.sparse.linalg.splu`` in symmetric mode (MMD on A^T + A, diagonal
   pivots); positive definite when no off-diagonal pivot was taken and every pivot is
   positive (Sylvester's law of inertia).
