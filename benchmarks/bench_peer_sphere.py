@@ -174,7 +174,8 @@ def run_jaxtex_side(mould, args) -> dict:
         "centre_node": "x, y held (Dirichlet), z free on the pole",
         "settings": {k: v for k, v in res.settings.items()
                      if k not in ("A_voigt_N_per_m", "D_voigt_N_m")},
-        "drape_options": {k: v for k, v in common.items() if k != "progress"}
+        "drape_options": {k: (f"{v.__name__} (function)" if callable(v) else v)
+                          for k, v in common.items() if k != "progress"}
         | {"max_newton": args.jaxtex_max_newton},
         "n_triangles": int(res.mesh.n_tris),
     }
