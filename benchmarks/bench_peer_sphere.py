@@ -74,9 +74,12 @@ def sphere_mould(radius_m: float, stroke_m: float):
     return sphere(radius=radius_m, stroke=stroke_m, below=True)
 
 
-def fold_metrics(x_mould_frame: np.ndarray, mould, element_m: float, threshold_m: float) -> dict:
-    """Fold count / amplitude by jaxtex.metrics.wrinkle_metrics (same for both solvers)."""
-    from jaxtex.metrics import wrinkle_metrics
+def fold_metrics(x_mould_frame: np.ndarray, mould, element_m: float, threshold_m: float,
+                 tris: np.ndarray) -> dict:
+    """Fold count / amplitude by jaxtex.metrics.wrinkle_metrics and the number of
+    self-intersecting triangle pairs (jaxtex.metrics.self_intersections), the same for
+    both solvers."""
+    from jaxtex.metrics import self_intersections, wrinkle_metrics
 
     m = wrinkle_metrics(x_mould_frame, mould, t=1.0, threshold_m=threshold_m,
                         element_m=element_m)
@@ -84,7 +87,9 @@ def fold_metrics(x_mould_frame: np.ndarray, mould, element_m: float, threshold_m
             "ring_radii_flange_m", "ring_counts_wall", "max_fold_amplitude_m",
             "max_fold_amplitude_flange_m", "max_fold_amplitude_wall_m", "sector_amplitude_m",
             "threshold_m"]
-    return {k: m[k] for k in keep}
+    out = {k: m[k] for k in keep}
+    out["self_intersecting_triangle_pairs"] = self_intersections(x_mould_frame, tris)["count"]
+    return out
 
 
 def centre_xy_mask(X: np.ndarray) -> np.ndarray:
@@ -328,7 +333,8 @@ def main(argv=None) -> dict:
     if w["positions"] is None:
         w.pop("positions")
     if "positions" in w:
-        w["folds"] = fold_metrics(w["positions"], mould, args.element, args.fold_threshold)
+        w["folds"] = fold_metrics(w["positions"], mould, args.element, args.fold_threshold,
+                                  tris)
     results["warp"] = w
 
     if args.reuse_jaxtex is not None:
@@ -342,7 +348,8 @@ def main(argv=None) -> dict:
         j = run_jaxtex_side(mould, args)
     j.setdefault("label", "jaxtex")
     if "positions" in j:
-        j["folds"] = fold_metrics(j["positions"], mould, args.element, args.fold_threshold)
+        j["folds"] = fold_metrics(j["positions"], mould, args.element, args.fold_threshold,
+                                  tris)
     results["jaxtex"] = j
 
     ratio = (w["seconds"] / j["seconds"]) if ("seconds" in j and "positions" in w) else None
@@ -401,7 +408,9 @@ def main(argv=None) -> dict:
             (f"at rest (< {args.rest_speed} m/s)", "at_rest", "{}"),
             ("fold count", ("folds", "fold_count"), "{}"),
             ("max fold amplitude (mm)", ("folds", "max_fold_amplitude_m"), "{:.2f}", 1e3),
-            ("max penetration (mm)", "max_penetration_m", "{:.3f}", 1e3)]
+            ("max penetration (mm)", "max_penetration_m", "{:.3f}", 1e3),
+            ("self-intersecting triangle pairs",
+             ("folds", "self_intersecting_triangle_pairs"), "{}")]
     print(f"sheet {args.side} m, {len(tris)} triangles, sphere R = {R} m")
     print(f"{'':30s}{'jaxtex':>14s}{'Warp VBD':>14s}")
     for row in rows:
