@@ -39,6 +39,8 @@ def register(subparsers) -> None:
     p.add_argument("--gravity", type=float, default=0.0, help="gravity g in m/s^2 (default 0)")
     p.add_argument("--imperfection", default="0.2mm", help="seeded imperfection amplitude")
     p.add_argument("--seed", type=int, default=0, help="imperfection seed")
+    p.add_argument("--self-contact", default="0", help="self-contact thickness, e.g. 0.5mm "
+                   "(default 0: off, folds may pass through each other)")
     p.add_argument("--dynamic", action="store_true", help="BDF1 dynamics instead of "
                    "quasi-static")
     p.add_argument("--out", default="drape_out", help="output folder (default drape_out)")
@@ -97,10 +99,13 @@ def run(args) -> int:
         args.imperfection, "--imperfection")
     if args.steps < 1:
         raise JaxtexError(f"--steps must be >= 1, got {args.steps}")
+    self_contact = 0.0 if str(args.self_contact).strip() in ("0", "0.0") else parse_length(
+        args.self_contact, "--self-contact")
     name, fabric, mold, side, cut = _inputs(args)
     res = drape(fabric, mold, side_m=side, element_m=element, cut_angle_deg=cut,
                 imperfection_m=imperf, seed=args.seed, n_steps=args.steps, g=args.gravity,
-                mu=args.mu, quasi_static=not args.dynamic, progress=not args.quiet)
+                mu=args.mu, quasi_static=not args.dynamic, progress=not args.quiet,
+                self_contact_m=self_contact)
     summary = write_outputs(res, args.out, name=name, vtu=not args.no_vtu)
     if args.json:
         print(json.dumps(summary, indent=2))

@@ -31,6 +31,15 @@ def penalty_stiffness(a_max, element_m, factor: float = 20.0):
     return factor * a_max / (element_m * element_m)
 
 
+def smooth_penalty(p, delta):
+    """C2 quadratic penalty of a penetration p (m): 0 for p <= 0, p^3/(6 delta) up to
+    ``delta``, then p^2/2 - delta p/2 + delta^2/6; its stiffness ramps linearly from 0
+    to 1 over ``delta`` instead of jumping (robust Newton on the contact kink)."""
+    q = jnp.clip(p, 0.0, delta)
+    return jnp.where(p < delta, q**3 / (6.0 * delta),
+                     0.5 * p * p - 0.5 * delta * p + delta * delta / 6.0)
+
+
 def penetration(x, t, mold, gap: float = 0.0):
     """Penetrations max(g - d, 0) (n_bodies, n) in m of nodes ``x`` (n, 3) at load t."""
     return jnp.maximum(gap - mold.sdf(x, t), 0.0)

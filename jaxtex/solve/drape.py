@@ -65,7 +65,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from jaxtex.errors import JaxtexError, require_positive
-from jaxtex.mold.contact import penalty_stiffness
+from jaxtex.mold.contact import penalty_stiffness, smooth_penalty
 from jaxtex.mold.friction import f0
 from jaxtex.mold.sdf import Mold
 from jaxtex.mold.sdf import from_name as mold_from_name
@@ -206,15 +206,6 @@ def _contact_fn(xl, d, params, load):
     return E
 
 
-def smooth_penalty(p, delta):
-    """C2 quadratic penalty of a penetration p (m): 0 for p <= 0, p^3/(6 delta) up to
-    ``delta``, then p^2/2 - delta p/2 + delta^2/6; its stiffness ramps linearly from 0
-    to 1 over ``delta`` instead of jumping (robust Newton on the contact kink)."""
-    q = jnp.clip(p, 0.0, delta)
-    return jnp.where(p < delta, q**3 / (6.0 * delta),
-                     0.5 * p * p - 0.5 * delta * p + delta * delta / 6.0)
-
-
 def _friction_fn(xl, d, params, load):
     mold: Mold = params["mold"]
     i = d["nid"]
@@ -260,7 +251,7 @@ def node_areas(mesh):
 
 def newton_drape(problem, x0, params, load, *, gtol: float, max_iter: int = 60,
                  max_step: float = 0.005, callback=None, hessian: str = "auto",
-                 escape_saddles: int = 0) -> StepResult:
+                 escape_saddles: int = 0, admissible=None) -> StepResult:
     """One drape step: :func:`jaxtex.solve.newton.minimize` with an absolute force tolerance
     ``gtol`` (N), Newton directions capped at ``max_step`` m per node, step doubling, and
     the exact Hessian whenever it is positive definite (quadratic convergence near a stable
@@ -271,7 +262,8 @@ def newton_drape(problem, x0, params, load, *, gtol: float, max_iter: int = 60,
     opts = NewtonOptions(rtol=0.0, atol=gtol, max_iter=max_iter, max_step=max_step,
                          extrapolate=True, hessian=hessian, max_line_search=25,
                          check_stability=True, escape_saddles=escape_saddles)
-    return minimize(problem, x0, params, options=opts, load=load, callback=callback)
+    return minimize(problem, x0, params, options=opts, load=load, callback=callback,
+                    admissible=admissible)
 
 
 # ----------------------------------------------------------------------------- result
@@ -313,6 +305,12 @@ class DrapeResult:
     settings: dict
     lagged: list = dataclasses.field(default_factory=list, repr=False)
     problem: Any = dataclasses.field(default=None, repr=False)
+    # per step, the terms added to ``problem`` for that step (self-contact pairs)
+    step_terms: list = dataclasses.field(default_factory=list, repr=False)
+
+    def step_problem(self, k: int):
+        """The Problem whose potential step k (0-based) minimised."""
+        return self.problem.with_terms(*self.step_terms[k]) if self.step_terms else self.problem
 
     @property
     def final(self) -> np.ndarray:
@@ -474,6 +472,7 @@ def drape(
     qs_c_N_per_m: float | None = None,
     fixed_mask=None,
     escape_saddles: int = 4,
+    self_contact_m: float = 0.0,
 ) -> DrapeResult:
     """Drape a square specimen into ``mold`` (default the seed's punch and die).
 
@@ -502,6 +501,9 @@ def drape(
     Hessian is indefinite: a force balance that an unstable mode would leave), leave it
     along the most negative curvature direction and minimise again, up to that many times
     (0: keep the first balance found); ``step_stats[-1]["stable"]`` says what was reached.
+    ``self_contact_m``: contact thickness (m) of the sheet with itself
+    (:mod:`jaxtex.sheet.self_contact`; 0, the default, is the nominal model without
+    self-contact, in which folds may pass through each other).
     ``callback(k, x, stats)`` after each accepted step. Ctrl-C or a step that fails after
     all cut-backs ends the run early with the states so far (``result.status`` says
     which). Raises JaxtexError on bad input.
@@ -529,6 +531,8 @@ def drape(
         raise JaxtexError(f"mu must be >= 0, got {mu!r}")
     if float(imperfection_m) < 0:
         raise JaxtexError(f"imperfection_m must be >= 0, got {imperfection_m!r}")
+    if not (math.isfinite(float(self_contact_m)) and float(self_contact_m) >= 0):
+        raise JaxtexError(f"self_contact_m must be a thickness >= 0 in m, got {self_contact_m!r}")
     stiff, _spec = resolve_stiffness(fabric_or_stiffness)
     use_friction = bool(float(mu) > 0) if friction is None else bool(friction)
 
@@ -592,6 +596,14 @@ def drape(
                     max_newton=int(max_newton), hessian=hessian,
                     predictor=predictor, penalty_smoothing_m=float(penalty_smoothing_m))
     mstep = 0.5 * h if max_step_m is None else float(max_step_m)
+    self_contact = None
+    if float(self_contact_m) > 0:
+        # pairs within reach of 2 h (no pair farther than that can close while nodes move
+        # less than refresh + max_step), ignoring pairs within 3 h in the flat sheet
+        self_contact = dict(thickness=float(self_contact_m), X=X, tris=np.asarray(mesh.tris),
+                            area=np.asarray(area), refresh_m=0.25 * h,
+                            reach_m=float(self_contact_m) + 2.0 * h, exclude_m=3.0 * h)
+    settings["self_contact_m"] = float(self_contact_m)
 
     def make_load(t, t_prev, x_prev, v_prev, lam_prev, nrm_prev, dt_k):
         xhat = x_prev if (quasi_static or dt_k is None) else x_prev + dt_k * v_prev
@@ -611,7 +623,7 @@ def drape(
                  float(penalty_smoothing_m), 0.0)
     compile_s = time.perf_counter() - tc
 
-    states, loads, stats, forces, pens, lagged = [], [], [], [], [], []
+    states, loads, stats, forces, pens, lagged, step_terms = [], [], [], [], [], [], []
     energies: dict[str, list] = {}
     x_prev, v_prev, t_prev = x0.copy(), np.zeros_like(x0), 0.0
     x_pp, t_pp = None, 0.0
@@ -644,11 +656,10 @@ def drape(
                 if fixed is not None:
                     xs = np.where(fixed, x0, xs)
                 final = abs(t_try - 1.0) < 1e-12
-                res = newton_drape(problem, xs, params, load,
-                                   gtol=gtol if final else gtol_path,
-                                   max_iter=max_newton, max_step=mstep,
-                                   callback=newton_callback, hessian=hessian,
-                                   escape_saddles=int(escape_saddles) if final else 0)
+                res, problem_k, n_pairs = _solve_step(
+                    problem, xs, params, load, self_contact, gtol=gtol if final else gtol_path,
+                    max_iter=max_newton, max_step=mstep, callback=newton_callback,
+                    hessian=hessian, escape_saddles=int(escape_saddles) if final else 0)
                 sec = time.perf_counter() - t1
                 if res.converged and np.all(np.isfinite(res.x)):
                     break
@@ -658,7 +669,7 @@ def drape(
                                       f"{max_cutbacks} cut-backs ({res.message})")
                 dt_frac *= 0.5
             x = res.x
-            e, f, pen = _diagnostics(problem, x, params, load, mold, area, kappa,
+            e, f, pen = _diagnostics(problem_k, x, params, load, mold, area, kappa,
                                      float(contact_gap_m), float(penalty_smoothing_m), t_try)
             if keep_lagged:
                 lagged.append({"t": t_try, "t_prev": t_prev, "lam_prev": lam_prev,
@@ -671,6 +682,9 @@ def drape(
                       converged=bool(res.converged), message=res.message,
                       stable=res.stable, saddle_escapes=int(res.saddle_escapes),
                       energy_J=float(res.energy))
+            if self_contact is not None:
+                st["self_contact_pairs"] = n_pairs
+                step_terms.append(problem_k.terms[len(problem.terms):])
             states.append(x)
             loads.append(t_try)
             stats.append(st)
@@ -711,11 +725,77 @@ def drape(
                                                       energies.items()},
         timings=dict(compile_s=compile_s, solve_s=solve_s,
                      total_s=time.perf_counter() - t_start),
-        status=status, settings=settings, lagged=lagged, problem=problem)
+        status=status, settings=settings, lagged=lagged, problem=problem,
+        step_terms=step_terms)
 
 
 class _StepFailed(Exception):
     pass
+
+
+class _Refresh(Exception):
+    """New self-contact pairs ``pairs`` came within reach at ``x``: restart there."""
+
+    def __init__(self, x, pairs):
+        super().__init__("refresh self-contact pairs")
+        self.x, self.pairs = x, pairs
+
+
+def _self_contact_term(pairs, sc):
+    from jaxtex.sheet.self_contact import padded_pairs, self_contact_fn
+    from jaxtex.solve.problem import ElementTerm
+
+    conn, w = padded_pairs(pairs, sc["tris"])
+    data = {"area": jnp.asarray(sc["area"][conn[:, 0]]),
+            "thickness": jnp.full(len(w), sc["thickness"]), "w": jnp.asarray(w)}
+    return ElementTerm(conn=jnp.asarray(conn), fn=self_contact_fn, data=data,
+                       name="self_contact")
+
+
+def _solve_step(problem, xs, params, load, sc, *, max_iter, callback, **kw):
+    """One load step, :func:`newton_drape` on ``problem`` plus, when ``sc`` is given, the
+    self-contact pairs found at the start; whenever a node has moved more than
+    ``sc['refresh_m']`` since they were checked, they are searched again and, if new
+    pairs came within reach, the solve restarts there with them; Newton steps that
+    carry a node through a candidate triangle are rejected. Returns (StepResult with the
+    iterations of all restarts, the Problem of the last solve, number of pairs)."""
+    if sc is None:
+        return newton_drape(problem, xs, params, load, max_iter=max_iter, callback=callback,
+                            **kw), problem, 0
+    from jaxtex.sheet.self_contact import candidate_pairs, crossings
+
+    x_c, used = np.asarray(xs), 0
+    pairs = candidate_pairs(x_c, sc["X"], sc["tris"], sc["reach_m"], sc["exclude_m"])
+    while True:
+        prob = problem.with_terms(_self_contact_term(pairs, sc))
+        if used >= max_iter:
+            return (StepResult(x_c, False, used, float("nan"), float("nan"),
+                               "max_iter reached (self-contact pairs rebuilt)"), prob,
+                    len(pairs))
+        known = {tuple(p) for p in pairs.tolist()}
+        state = {"ref": x_c, "done": 0}
+
+        def cb(d, known=known, state=state):
+            state["done"] = d["iteration"]
+            if callback is not None:
+                callback(d)
+            if np.max(np.linalg.norm(d["x"] - state["ref"], axis=1)) > sc["refresh_m"]:
+                new = candidate_pairs(d["x"], sc["X"], sc["tris"], sc["reach_m"],
+                                      sc["exclude_m"])
+                if not {tuple(p) for p in new.tolist()} <= known:
+                    raise _Refresh(np.array(d["x"]), new)
+                state["ref"] = np.array(d["x"])  # same pairs: keep the solve going
+
+        try:
+            res = newton_drape(prob, x_c, params, load, max_iter=max_iter - used,
+                               callback=cb, admissible=lambda a, b, p=pairs:
+                               crossings(a, b, p) == 0, **kw)
+        except _Refresh as r:
+            used += state["done"]
+            # keep the old pairs too: fewer restarts (far pairs carry no energy)
+            x_c, pairs = r.x, np.unique(np.vstack([pairs, r.pairs]), axis=0)
+            continue
+        return dataclasses.replace(res, iterations=res.iterations + used), prob, len(pairs)
 
 
 def _fixed_mask(fixed_mask, mesh) -> np.ndarray | None:
@@ -824,6 +904,7 @@ def trajectory_adjoint(result: DrapeResult, loss_fn: Callable, params=None):
         xkm2 = X[k - 2] if k >= 2 else X[0]
         aux = aux_of(k)
         load = _step_load_jit(X[k - 1], xkm2, params, aux)
+        problem = result.step_problem(k - 1)
         Hk, red = hessian_matrix(problem, X[k], params, load, project=False,
                                  fixed_mask=problem.fixed_mask)
         rhs = np.asarray(dL_dx[k - 1] + w_next[k]).reshape(-1)[red.free_dofs]

@@ -131,13 +131,17 @@ def hessian_matrix(problem: Problem, x, params, load=None, *, fixed_mask=None, c
 
 def minimize(energy_fn: Problem | Callable, x0, params, *, fixed_mask=None,
              options: NewtonOptions | None = None, load=None, inertia=None,
-             callback: Callable[[dict], Any] | None = None) -> StepResult:
+             callback: Callable[[dict], Any] | None = None,
+             admissible: Callable[[np.ndarray, np.ndarray], bool] | None = None) -> StepResult:
     """Minimise ``E(x, params, load)`` (+ inertia) over the free DOFs, starting at x0 (n,3).
 
     ``energy_fn``: a :class:`Problem` (sparse element assembly) or a plain callable
     ``f(x, params)`` (dense Hessian; small problems only). ``fixed_mask`` (n,3) bool: DOFs
     held at their x0 values (defaults to ``problem.fixed_mask``). ``inertia``: None or
     ``(c (n,) or (n,3), xhat (n,3))`` adding ``sum c/2 |x - xhat|^2``.
+    ``admissible(x, x_trial) -> bool``: the line search rejects (halves) trial points for
+    which it is False (e.g. a node passing through the sheet, which an energy band
+    cannot stop within one step).
     """
     opts = options or NewtonOptions()
     t0 = time.perf_counter()
@@ -230,6 +234,9 @@ def minimize(energy_fn: Problem | Callable, x0, params, *, fixed_mask=None,
         for _ in range(opts.max_line_search):
             xt = x.copy()
             xt.reshape(-1)[free] += alpha * dx
+            if admissible is not None and not admissible(x, xt):
+                alpha *= 0.5
+                continue
             Et = energy(xt)
             if np.isfinite(Et) and (Et <= E + opts.armijo * alpha * slope
                                     # at round-off level the energy cannot resolve the
@@ -244,7 +251,7 @@ def minimize(energy_fn: Problem | Callable, x0, params, *, fixed_mask=None,
             while 2.0 * alpha * big <= opts.max_step:
                 xe = x.copy()
                 xe.reshape(-1)[free] += 2.0 * alpha * dx
-                Ee = energy(xe)
+                Ee = energy(xe) if admissible is None or admissible(x, xe) else np.inf
                 if not (np.isfinite(Ee) and Ee < Et):
                     break
                 xt, Et, alpha = xe, Ee, 2.0 * alpha
@@ -333,7 +340,7 @@ def minimize(energy_fn: Problem | Callable, x0, params, *, fixed_mask=None,
         if d is not None:
             res = _escape(problem, res, d, params, load, inertia, fm, opts, gtol,
                           lambda y: float(_energy(problem, jnp.asarray(y), params, load, c,
-                                                  xhat)))
+                                                  xhat)), admissible)
     return res
 
 
@@ -366,20 +373,23 @@ def _negative_curvature(problem, pat, red, K, x, params, load, c, cache):
     return (v / np.max(np.abs(v))).reshape(x.shape)
 
 
-def _escape(problem, res: StepResult, v, params, load, inertia, fm, opts, gtol, energy):
+def _escape(problem, res: StepResult, v, params, load, inertia, fm, opts, gtol, energy,
+            admissible=None):
     """Leave the saddle ``res.x`` along ``v`` and minimise again (see NewtonOptions)."""
     scale = opts.max_step if np.isfinite(opts.max_step) else 1e-2 * float(np.ptp(res.x))
     # the negative curvature may hold over a tiny range only (a node on a mould edge,
     # within the contact smoothing width): the lowest energy on a geometric grid of
     # amplitudes from 2 max_step down to 2^-24 of it, both signs
-    E_try, a = min((energy(res.x + s * f * scale * v), s * f * scale)
-                   for f in 2.0 ** -np.arange(-1, 25) for s in (1.0, -1.0))
+    trials = [(s * f * scale) for f in 2.0 ** -np.arange(-1, 25) for s in (1.0, -1.0)]
+    E_try, a = min(((energy(res.x + a * v), a) for a in trials
+                    if admissible is None or admissible(res.x, res.x + a * v)),
+                   default=(np.inf, 0.0))
     if not E_try < res.energy:
         return res
     sub = eqx.tree_at(lambda o: (o.rtol, o.atol, o.escape_saddles), opts,
                       (0.0, gtol, opts.escape_saddles - 1))
     r2 = minimize(problem, res.x + a * v, params, fixed_mask=fm, options=sub, load=load,
-                  inertia=inertia)
+                  inertia=inertia, admissible=admissible)
     if not r2.converged:
         res.message += f"; a saddle escape did not converge ({r2.message})"
         return res

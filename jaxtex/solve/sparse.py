@@ -50,6 +50,7 @@ class ReducedPattern:
 class Pattern:
     n_nodes: int
     n_pairs: int
+    n_slots: int  # n_pairs rounded up (the jitted block kernels' static shape)
     pair_I: np.ndarray
     pair_J: np.ndarray
     term_pair_index: list  # per term: (t*k*k,) int32 device array, or None
@@ -124,7 +125,11 @@ def pattern_for(problem: Problem) -> Pattern:
         else:
             term_idx.append(jnp.asarray(inv[off:off + k.size].astype(np.int32)))
             off += k.size
-    pat = Pattern(n_nodes=n, n_pairs=int(uniq.size), pair_I=uniq // n, pair_J=uniq % n,
+    # patterns that differ by a few pairs (self-contact pairs found between solves) share
+    # the compiled kernels: their static block count is rounded up to 4096 pairs
+    n_slots = -(-int(uniq.size) // 4096) * 4096
+    pat = Pattern(n_nodes=n, n_pairs=int(uniq.size), n_slots=n_slots,
+                  pair_I=uniq // n, pair_J=uniq % n,
                   term_pair_index=term_idx)
     if len(_PATTERNS) > 16:
         _PATTERNS.clear()
@@ -176,7 +181,7 @@ def assemble_pair_blocks(problem: Problem, pat: Pattern, x, params, load,
     for term, idx in zip(problem.terms, pat.term_pair_index, strict=True):
         if idx is None or (cached and term.constant_hessian):
             continue
-        blk = term_pair_blocks(term, x, params, load, idx, pat.n_pairs, project)
+        blk = term_pair_blocks(term, x, params, load, idx, pat.n_slots, project)
         if cache is not None and term.constant_hessian:
             const = add(const, blk)
         else:
@@ -187,5 +192,5 @@ def assemble_pair_blocks(problem: Problem, pat: Pattern, x, params, load,
         if cache[key] is not None:
             total = add(total, cache[key])
     if total is None:
-        return np.zeros(pat.n_pairs * 9)
+        return np.zeros(pat.n_slots * 9)
     return np.asarray(total).reshape(-1)
