@@ -503,7 +503,8 @@ def drape(
     (0: keep the first balance found); ``step_stats[-1]["stable"]`` says what was reached.
     ``self_contact_m``: contact thickness (m) of the sheet with itself
     (:mod:`jaxtex.sheet.self_contact`; 0, the default, is the nominal model without
-    self-contact, in which folds may pass through each other).
+    self-contact, in which folds may pass through each other). Experimental: on the seed
+    drape (10 mm, 0.5 mm) it reduces but does not remove the crossings (README).
     ``callback(k, x, stats)`` after each accepted step. Ctrl-C or a step that fails after
     all cut-backs ends the run early with the states so far (``result.status`` says
     which). Raises JaxtexError on bad input.
@@ -599,7 +600,8 @@ def drape(
     self_contact = None
     if float(self_contact_m) > 0:
         # pairs within reach of 2 h (no pair farther than that can close while nodes move
-        # less than refresh + max_step), ignoring pairs within 3 h in the flat sheet
+        # less than refresh + max_step), ignoring pairs within 3 h in the flat sheet (beyond the
+        # reach plus a triangle radius, so a flat sheet has none)
         self_contact = dict(thickness=float(self_contact_m), X=X, tris=np.asarray(mesh.tris),
                             area=np.asarray(area), refresh_m=0.25 * h,
                             reach_m=float(self_contact_m) + 2.0 * h, exclude_m=3.0 * h)
@@ -655,6 +657,11 @@ def drape(
                              secant=predictor == "secant")
                 if fixed is not None:
                     xs = np.where(fixed, x0, xs)
+                if self_contact is not None and _passes_through(x_prev, xs, self_contact):
+                    # the secant jump would carry the sheet through itself
+                    xs = predict(x_prev, None, t_try, t_prev, t_pp, mold, contact_gap_m)
+                    if fixed is not None:
+                        xs = np.where(fixed, x0, xs)
                 final = abs(t_try - 1.0) < 1e-12
                 res, problem_k, n_pairs = _solve_step(
                     problem, xs, params, load, self_contact, gtol=gtol if final else gtol_path,
@@ -739,6 +746,14 @@ class _Refresh(Exception):
     def __init__(self, x, pairs):
         super().__init__("refresh self-contact pairs")
         self.x, self.pairs = x, pairs
+
+
+def _passes_through(x_old, x_new, sc) -> bool:
+    """Whether x_new has more self-intersecting triangle pairs than x_old."""
+    from jaxtex.metrics.intersections import self_intersections
+
+    return (self_intersections(x_new, sc["tris"])["count"]
+            > self_intersections(x_old, sc["tris"])["count"])
 
 
 def _self_contact_term(pairs, sc):
