@@ -46,7 +46,8 @@ def test_case_end_to_end(tmp_path, capsys):
         assert k in s
     # a 6 mm stroke on a 300 mm sheet: a shallow dome, no fold passes through another
     assert s["self_intersecting_triangle_pairs"] == 0
-    assert s["final_state_stable"] in (True, False)
+    # a shallow dome is a minimum (the saddle escape would have left a saddle)
+    assert s["final_state_stable"] is True
     for f in s["files"]:
         assert os.path.isfile(out / f), f
     st = load_states(out / "states.npz")

@@ -15,10 +15,13 @@ from jaxtyping import Float, Int
 from scipy.spatial import cKDTree
 
 
-def mesh_edges(tris: Int[np.ndarray, "t 3"]) -> Int[np.ndarray, "e 2"]:
-    """Unique undirected edges (e, 2) of a triangle list (t, 3)."""
+def mesh_edges(tris: Int[np.ndarray, "t 3"]) -> tuple[np.ndarray, np.ndarray]:
+    """Unique undirected edges (e, 2) of a triangle list (t, 3), and the edge index of
+    each triangle side (t, 3) (sides 01, 12, 20)."""
+    t = len(tris)
     e = np.sort(np.concatenate([tris[:, [0, 1]], tris[:, [1, 2]], tris[:, [2, 0]]]), axis=1)
-    return np.unique(e, axis=0)
+    edges, side = np.unique(e, axis=0, return_inverse=True)
+    return edges, side.reshape(3, t).T
 
 
 def _segment_hits(p0, p1, a, b, c, eps):
@@ -50,7 +53,7 @@ def self_intersections(x: Float[np.ndarray, "n 3"], tris: Int[np.ndarray, "t 3"]
     """
     x = np.asarray(x, dtype=np.float64)
     tris = np.asarray(tris, dtype=np.int64)
-    edges = mesh_edges(tris)
+    edges, side = mesh_edges(tris)
     cen = x[tris].mean(axis=1)
     rad = np.max(np.linalg.norm(x[tris] - cen[:, None, :], axis=2), axis=1)
     mid = 0.5 * (x[edges[:, 0]] + x[edges[:, 1]])
@@ -67,11 +70,17 @@ def self_intersections(x: Float[np.ndarray, "n 3"], tris: Int[np.ndarray, "t 3"]
     tri = x[tris[ti]]
     hit = _segment_hits(p0, p1, tri[:, 0], tri[:, 1], tri[:, 2], eps)
     ei, ti = ei[hit], ti[hit]
-    # the triangles owning a crossing edge, paired with the crossed triangle
-    edge_tris = _edge_triangles(tris, edges)
-    pairs = {tuple(sorted((int(o), int(t)))) for e, t in zip(ei, ti, strict=True)
-             for o in edge_tris[e]}
-    pairs_arr = np.array(sorted(pairs), dtype=np.int64).reshape(-1, 2)
+    # the (one or two) triangles owning each edge, paired with the triangle it crosses
+    se = side.reshape(-1)
+    order = np.argsort(se, kind="stable")
+    se, st = se[order], np.repeat(np.arange(len(tris)), 3)[order]
+    first = np.r_[True, se[1:] != se[:-1]]
+    own = -np.ones((len(edges), 2), np.int64)
+    own[se[first], 0] = st[first]
+    own[se[~first], 1] = st[~first]
+    owned = np.c_[own[ei].reshape(-1), np.repeat(ti, 2)]
+    owned = owned[owned[:, 0] >= 0]
+    pairs_arr = np.unique(np.sort(owned, axis=1), axis=0).reshape(-1, 2)
     d = p1[hit] - p0[hit]
     e1 = tri[hit, 1] - tri[hit, 0]
     e2 = tri[hit, 2] - tri[hit, 0]
@@ -82,12 +91,3 @@ def self_intersections(x: Float[np.ndarray, "n 3"], tris: Int[np.ndarray, "t 3"]
             "triangles": int(np.unique(pairs_arr).size),
             "points": p0[hit] + tt[:, None] * d}
 
-
-def _edge_triangles(tris, edges):
-    """For each edge (e, 2), the indices of the (one or two) triangles that contain it."""
-    key = {(int(a), int(b)): k for k, (a, b) in enumerate(edges)}
-    out = [[] for _ in range(len(edges))]
-    for t, (a, b, c) in enumerate(tris):
-        for u, v in ((a, b), (b, c), (c, a)):
-            out[key[(min(u, v), max(u, v))]].append(t)
-    return out

@@ -122,11 +122,18 @@ def hessian_matrix(problem: Problem, x, params, load=None, *, fixed_mask=None, c
     """Free-DOF Hessian (scipy CSC) at x; exact unless ``project``. Returns (K, reduced)."""
     pat = pattern_for(problem)
     red = pat.reduced(fixed_mask)
-    blocks = assemble_pair_blocks(problem, pat, jnp.asarray(x), params, load, project)
-    K = red.matrix(blocks)
+    return _free_hessian(problem, pat, red, x, params, load, project, c), red
+
+
+def _free_hessian(problem, pat, red, x, params, load, project: bool, c=None, cache=None):
+    """Free-DOF Hessian (scipy CSC) on the reduced pattern ``red``, plus the inertia
+    diagonal ``c`` (n,) or (n, 3) when given; ``cache`` as in assemble_pair_blocks."""
+    K = red.matrix(assemble_pair_blocks(problem, pat, jnp.asarray(x), params, load, project,
+                                        cache))
     if c is not None:
-        K.data[red.diag_pos] += np.asarray(c, float).reshape(-1)[red.free_dofs]
-    return K, red
+        K.data[red.diag_pos] += np.broadcast_to(
+            np.asarray(c, float).reshape(len(x), -1), np.shape(x)).reshape(-1)[red.free_dofs]
+    return K
 
 
 def minimize(energy_fn: Problem | Callable, x0, params, *, fixed_mask=None,
@@ -208,11 +215,8 @@ def minimize(energy_fn: Problem | Callable, x0, params, *, fixed_mask=None,
 
     def direction(kind, mu_start):
         """(dx, slope, mu) of a descent direction from the ``kind`` Hessian, or None."""
-        blocks = assemble_pair_blocks(problem, pat, jnp.asarray(x), params, load,
-                                      kind == "projected", hess_cache)
-        K = red.matrix(blocks)
-        if c is not None:
-            K.data[red.diag_pos] += np.asarray(c).reshape(-1)[free]
+        K = _free_hessian(problem, pat, red, x, params, load, kind == "projected", c,
+                          hess_cache)
         dscale = float(np.mean(np.abs(K.data[red.diag_pos]))) or 1.0
         mu_k = mu_start
         while mu_k <= opts.max_regularization:
@@ -324,10 +328,7 @@ def minimize(energy_fn: Problem | Callable, x0, params, *, fixed_mask=None,
         if mode == "auto" and last_kind == "exact":
             stable = True  # factored positive definite one step before x
         else:
-            K = red.matrix(assemble_pair_blocks(problem, pat, jnp.asarray(x), params, load,
-                                                False, hess_cache))
-            if c is not None:
-                K.data[red.diag_pos] += np.asarray(c).reshape(-1)[free]
+            K = _free_hessian(problem, pat, red, x, params, load, False, c, hess_cache)
             stats["factor"] += 1
             stable = bool(solver.factor(K.data))
     res = StepResult(x=x, converged=converged, iterations=it, residual_norm=residuals[-1],
@@ -352,10 +353,7 @@ def _negative_curvature(problem, pat, red, K, x, params, load, c, cache):
     if K.shape[0] <= 64:
         w, V = np.linalg.eigh(K.toarray())
     else:
-        P = red.matrix(assemble_pair_blocks(problem, pat, jnp.asarray(x), params, load, True,
-                                            cache))
-        if c is not None:
-            P.data[red.diag_pos] += np.asarray(c).reshape(-1)[red.free_dofs]
+        P = _free_hessian(problem, pat, red, x, params, load, True, c, cache)
         P.data[red.diag_pos] += 1e-8 * float(np.mean(np.abs(P.data[red.diag_pos])))
         solver = red.solver()
         M = (spla.LinearOperator(K.shape, matvec=lambda b: solver.solve(np.ravel(b)),
