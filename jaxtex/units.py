@@ -19,3 +19,32 @@ M_TO_MM = 1e3
 def tensile_stiffness_N(slope_cN_per_tex: float, titer_tex: float) -> float:
     """Axial stiffness EA in N of a roving from its tensile slope and titer."""
     return slope_cN_per_tex * CN_PER_TEX_TO_N_PER_TEX * titer_tex
+
+
+def parse_length(value, name: str = "length") -> float:
+    """Length in m from a number or a string with unit: "5mm", "0.005", "1cm", "0.45 m".
+
+    Raises :class:`jaxtex.errors.JaxtexError` (one line naming ``name``) unless it is a
+    finite positive length.
+    """
+    import math
+
+    from jaxtex.errors import JaxtexError
+
+    if isinstance(value, (int, float)) and not isinstance(value, bool):
+        v = float(value)
+    else:
+        s = str(value).strip().lower().replace(" ", "")
+        scale = 1.0
+        for unit, f in (("mm", MM_TO_M), ("cm", 1e-2), ("m", 1.0)):
+            if s.endswith(unit):
+                s, scale = s[: -len(unit)], f
+                break
+        try:
+            v = float(s) * scale
+        except ValueError:
+            raise JaxtexError(f"{name} must be a length like '5mm', '0.005' or '1cm', "
+                              f"got {value!r}") from None
+    if not (math.isfinite(v) and v > 0):
+        raise JaxtexError(f"{name} must be a positive length, got {value!r}")
+    return v

@@ -5,13 +5,16 @@ compilation (the bulk of the time) happens once per session: the sheet lies on t
 of a ball of radius 0.1 m that rises 4 mm, under gravity (a drape over a sphere).
 """
 
+import equinox as eqx
+import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
 
 from jaxtex.errors import JaxtexError
 from jaxtex.mold import punch_die, sphere
-from jaxtex.solve.drape import drape, drape_value_and_grad
+from jaxtex.scenes import Process, drape_scene, drape_states
+from jaxtex.scenes.drape import drape
 
 # balanced fabric (a1111 = a2222) with a stiffer bending than glass, away from folding
 BAL = dict(a1111=8559.0, a2222=8559.0, a1212=311.2, a1122=14.2, d11=2e-4, d22=2e-4,
@@ -104,39 +107,14 @@ def test_friction_off_equals_mu_zero():
     # round-off differences of the two energies into 4e-7 m, inside the force tolerance
     kw = dict(KW, imperfection_m=2e-4, escape_saddles=0)
     a = drape(BAL, MOLD, **kw)
-    b = drape(BAL, MOLD, friction=True, mu=0.0, **kw)
+    b = drape(BAL, MOLD, tool_friction_term=True, tool_friction=0.0, **kw)
     np.testing.assert_allclose(a.final, b.final, atol=1e-9)
 
 
-def _loss(states, params):
+def _loss(states):
     # in-plane draw-in of the sheet: mean radial displacement of the final state
     x = states[-1]
     return jnp.mean(jnp.sqrt(x[:, 0] ** 2 + x[:, 1] ** 2))
-
-
-@pytest.mark.slow
-def test_adjoint_matches_central_fd():
-    # a stiffer fictitious inertia keeps the sliding modes well conditioned for FD; the
-    # quasi-static inertia scales with max(D), so the FD perturbs d22 < d11 (c fixed)
-    kw = dict(KW, imperfection_m=1e-4, seed=1, rtol=1e-9, friction=True, mu=0.1,
-              qs_inertia=1.0)
-    fab = dict(BAL, d22=1.5e-4, d1212=1e-4)
-    val, g, _ = drape_value_and_grad(_loss, fab, MOLD, **kw)
-
-    def f(cut=0.0, mu=0.1, **over):
-        r = drape(dict(fab, **over), MOLD, **dict(kw, cut_angle_deg=cut, mu=mu))
-        return float(_loss(jnp.asarray(r.states), None))
-
-    checks = [
-        (g["A"]["a1212"], "a1212", 1e-3 * fab["a1212"]),
-        (g["D"]["d22"], "d22", 1e-3 * fab["d22"]),
-        (g["mu"], "mu", 1e-4),
-        (g["cut_angle"], "cut", 1e-2),
-    ]
-    for ad, name, h in checks:
-        base = {"mu": 0.1, "cut": 0.0}.get(name, fab.get(name))
-        fd = (f(**{name: base + h}) - f(**{name: base - h})) / (2 * h)
-        assert ad == pytest.approx(fd, rel=1e-4), name
 
 
 @pytest.mark.parametrize(
@@ -145,7 +123,7 @@ def test_adjoint_matches_central_fd():
      (dict(fab=dict(BAL, a1212=-1.0)), "a1212"),
      (dict(fab=dict(BAL, d11=0.0)), "d11"),
      (dict(n_steps=0), "n_steps"),
-     (dict(mu=-0.1), "mu")],
+     (dict(tool_friction=-0.1), "tool_friction")],
 )
 def test_bad_input_one_line(kw, word):
     fab = kw.pop("fab", BAL)
@@ -192,60 +170,31 @@ def test_predictor_changes_the_start_not_the_equilibrium():
 
 @pytest.mark.slow
 def test_mosaic_gradient_matches_central_fd():
-    # stiff inclusions in compliant ligaments (smooth layout): the adjoint gradient of the
-    # sag w.r.t. the inclusion stiffness and the inclusion size vs central differences
-    kw = dict(KW, imperfection_m=1e-4, seed=1, rtol=1e-9, qs_inertia=1.0)
+    # stiff inclusions in compliant ligaments (smooth layout): jax.grad of the sag w.r.t.
+    # the inclusion stiffness and the inclusion size vs central differences
+    from jaxtex.scenes.drape import mosaic_material
+
+    kw = dict(side_m=0.06, element_m=0.01, n_steps=2, imperfection_m=1e-4, seed=1,
+              rtol=1e-9, qs_inertia=1.0)
+    proc = Process(gravity_m_per_s2=9.81, stroke_m=MOLD.stroke)
+    base = drape_scene(BAL, proc, MOLD, **kw)
     mos = dict(n_tiles=2, tile_fraction=0.5, stiff_factor=4.0, soft_factor=0.5, edge_m=0.004)
 
-    def sag(states, params):
-        return jnp.mean(states[-1][:, 2])
+    def sag(stiff_factor, tile_fraction):
+        m = dict(mos, stiff_factor=stiff_factor, tile_fraction=tile_fraction)
+        s = eqx.tree_at(lambda q: q.material, base, mosaic_material(base.material,
+                                                                     base.mesh, m))
+        return jnp.mean(drape_states(s)[-1][:, 2])
 
-    _, g, _ = drape_value_and_grad(sag, BAL, MOLD, mosaic=mos, **kw)
-
-    def f(**over):
-        r = drape(BAL, MOLD, mosaic=dict(mos, **over), **kw)
-        return float(sag(jnp.asarray(r.states), None))
-
-    for key, h in (("stiff_factor", 1e-3 * 4.0), ("tile_fraction", 1e-3 * 0.5)):
-        fd = (f(**{key: mos[key] + h}) - f(**{key: mos[key] - h})) / (2 * h)
-        assert g["mosaic"][key] == pytest.approx(fd, rel=1e-4, abs=1e-12 * abs(fd) + 1e-14)
+    g = jax.grad(sag, argnums=(0, 1))(4.0, 0.5)
+    for i, (x0, h) in enumerate(((4.0, 4e-3), (0.5, 5e-4))):
+        args = [4.0, 0.5]
+        args[i] = x0 + h
+        fp = float(sag(*args))
+        args[i] = x0 - h
+        fd = (fp - float(sag(*args))) / (2 * h)
         assert abs(fd) > 0  # the design variable does act on the drape
-
-
-@pytest.mark.slow
-def test_fabric_chain_gradient_matches_central_fd():
-    # drape adjoint -> homogenisation VJP: d sag / d (crossover friction, bending factor)
-    # of sample A's unit cell vs central differences through homogenise + drape
-    import equinox as eqx
-
-    from jaxtex.fabric import preset
-
-    spec = preset("A")
-    kw = dict(KW, imperfection_m=1e-4, seed=1, rtol=1e-9, qs_inertia=1.0)
-
-    def sag(states, params):
-        return jnp.mean(states[-1][:, 2])
-
-    _, g, res = drape_value_and_grad(sag, spec, MOLD, wrt=("A", "D", "fabric"), **kw)
-    # the quasi-static inertia is a solver constant (scaled by max D by default): hold it
-    kw["qs_c_N_per_m"] = res.settings["qs_c_N_per_m"]
-
-    def f(field, value):
-        s = eqx.tree_at(lambda q: getattr(q, field), spec, jnp.asarray(value))
-        return float(sag(jnp.asarray(drape(s, MOLD, **kw).states), None))
-
-    # friction moves a1212, not a_max: the penalty stiffness (20 a_max / h^2, a solver
-    # constant that the adjoint holds) stays put. A field that moves a_max (bending_factor,
-    # through the crimp interchange) also moves the penalty in the finite differences:
-    # measured 1.3e-4 relative difference there, so it is not asserted at 1e-4.
-    for field in ("friction",):
-        x0 = float(getattr(spec, field))
-        h = 1e-3 * x0
-        # fourth-order central difference (the sag is strongly nonlinear in D)
-        fd = (8 * (f(field, x0 + h) - f(field, x0 - h))
-              - (f(field, x0 + 2 * h) - f(field, x0 - 2 * h))) / (12 * h)
-        assert abs(fd) > 0
-        assert float(getattr(g["fabric"], field)) == pytest.approx(fd, rel=1e-4)
+        assert float(g[i]) == pytest.approx(fd, rel=1e-4)
 
 
 def _centre_xy(X):
@@ -258,17 +207,27 @@ def test_fixed_mask_holds_dofs_and_adjoint_matches_fd():
     # a sheet placed 8 mm off the pole of a frictionless ball would slide off; holding its
     # centre node's x, y gives an equilibrium with a nonzero reaction at the held DOFs, so
     # the adjoint must leave them out (a free-DOF adjoint would differ from the FD)
-    kw = dict(KW, imperfection_m=0.0, rtol=1e-10, path_rtol=1e-10, offset_m=(0.008, 0.0),
-              fixed_mask=_centre_xy, qs_c_N_per_m=1e-3)
-    val, g, res = drape_value_and_grad(_loss, BAL, MOLD, **kw)
+    from jaxtex.scenes import last_result
+
+    kw = dict(side_m=0.06, element_m=0.01, n_steps=2, imperfection_m=0.0, rtol=1e-10,
+              path_rtol=1e-10, fixed_mask=_centre_xy)
+    proc = Process(gravity_m_per_s2=9.81, offset_m=(0.008, 0.0), stroke_m=MOLD.stroke)
+    base = drape_scene(BAL, proc, MOLD, **kw)
+    consts = eqx.tree_at(lambda c: c.qs_c_N_per_m, base.constants, jnp.asarray(1e-3))
+
+    def loss(a1212):
+        s = drape_scene(dict(BAL, a1212=a1212), proc, MOLD, constants=consts, **kw)
+        return _loss(drape_states(s))
+
+    g = jax.grad(loss)(BAL["a1212"])
+    res = last_result()
     assert res.completed
     held = _centre_xy(np.asarray(res.mesh.X))
     np.testing.assert_array_equal(res.states[:, held], np.broadcast_to(
         res.x0[held], res.states[:, held].shape))
     h = 1e-3 * BAL["a1212"]
-    fp, fm = (float(_loss(jnp.asarray(drape(dict(BAL, a1212=BAL["a1212"] + s * h), MOLD,
-                                            **kw).states), None)) for s in (1, -1))
-    assert g["A"]["a1212"] == pytest.approx((fp - fm) / (2 * h), rel=1e-4)
+    fd = (float(loss(BAL["a1212"] + h)) - float(loss(BAL["a1212"] - h))) / (2 * h)
+    assert float(g) == pytest.approx(fd, rel=1e-4)
 
 
 def test_fixed_mask_bad_shape_one_line():

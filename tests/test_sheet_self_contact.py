@@ -104,7 +104,7 @@ def test_node_rests_on_the_sheet_at_the_closed_form_height(force):
 
 def test_drape_without_closing_folds_equals_the_nominal_model():
     from jaxtex.mold import sphere
-    from jaxtex.solve.drape import drape
+    from jaxtex.scenes.drape import drape
 
     fab = dict(a1111=8559.0, a2222=8559.0, a1212=311.2, a1122=14.2, d11=2e-4, d22=2e-4,
                areal_density=0.08)

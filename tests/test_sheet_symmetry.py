@@ -14,8 +14,8 @@ import numpy as np
 import pytest
 
 from jaxtex.mold import punch_die, sphere
+from jaxtex.scenes.drape import drape
 from jaxtex.sheet import bending_energy, from_entries, rect_mesh, square_mesh
-from jaxtex.solve.drape import drape
 
 # the symmetries of the square as 2x2 maps of the (centred) reference plane
 SQUARE = {

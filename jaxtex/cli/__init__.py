@@ -16,6 +16,7 @@ _SUBCOMMANDS = [
     "homogenize",
     "sensitivity",
     "drape",
+    "gradcheck",
     "shear_frame",
     "bias_extension",
     "calibrate",

@@ -23,8 +23,9 @@ def run(args: argparse.Namespace) -> int:
     from jaxtex.fabric import preset, sample_names
     from jaxtex.mold import punch_die
     from jaxtex.plot.polar import plot_polar
-    from jaxtex.solve.drape import drape, parse_length
+    from jaxtex.scenes.drape import drape
     from jaxtex.unitcell import homogenize, homogenized_dict
+    from jaxtex.units import parse_length
 
     out = args.out
     os.makedirs(out, exist_ok=True)

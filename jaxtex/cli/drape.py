@@ -20,42 +20,93 @@ import os
 from jaxtex.errors import JaxtexError
 
 
-def register(subparsers) -> None:
-    p = subparsers.add_parser("drape", help="drape a fabric sheet into a mould (punch_die)",
-                              description=__doc__,
-                              formatter_class=argparse.RawDescriptionHelpFormatter)
+def add_scene_options(p, *, cut=0.0, tool_friction=0.0, gravity=0.0, offset="0,0") -> None:
+    """The options that describe a drape (shared by ``drape`` and ``gradcheck``), with
+    the process defaults of the command."""
     src = p.add_mutually_exclusive_group()
     src.add_argument("--sample", help="built-in fabric sample A..G (homogenised)")
     src.add_argument("--case", help="measurement case: case.toml or its folder")
     p.add_argument("--mold", default="punch_die", choices=["punch_die", "sphere"],
                    help="mould (default punch_die; sphere: a ball pressed from above)")
     p.add_argument("--cut-angle", type=float, default=None,
-                   help="warp angle to the mould x axis, deg (default 0, or the case's)")
+                   help=f"warp angle to the specimen edges, deg (default {cut:g}, or the "
+                   "case's)")
     p.add_argument("--element", default="10mm", help="element size, e.g. 5mm, 0.005, 1cm")
     p.add_argument("--side", default=None, help="specimen side (default 450mm or the case's)")
     p.add_argument("--steps", type=int, default=5, help="load steps over the stroke (default 5)")
     p.add_argument("--stroke", default=None, help="punch stroke (default 100mm or the case's)")
-    p.add_argument("--mu", type=float, default=0.0, help="tool friction coefficient (0 = off)")
-    p.add_argument("--gravity", type=float, default=0.0, help="gravity g in m/s^2 (default 0)")
+    p.add_argument("--tool-friction", type=float, default=tool_friction,
+                   help="Coulomb coefficient between fabric and punch/die (default "
+                   f"{tool_friction:g}; not the crossover friction of the fabric)")
+    p.add_argument("--gravity", type=float, default=gravity,
+                   help=f"gravity g in m/s^2 (default {gravity:g})")
+    p.add_argument("--offset", default=offset,
+                   help=f"placement offset dx,dy of the specimen centre (default {offset}), "
+                   "e.g. 10mm,5mm")
     p.add_argument("--imperfection", default="0.2mm", help="seeded imperfection amplitude")
     p.add_argument("--seed", type=int, default=0, help="imperfection seed")
     p.add_argument("--self-contact", default="0", help="self-contact thickness, e.g. 0.5mm "
                    "(default 0: off, folds may pass through each other)")
     p.add_argument("--dynamic", action="store_true", help="BDF1 dynamics instead of "
                    "quasi-static")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(default_cut=cut)
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser("drape", help="drape a fabric sheet into a mould (punch_die)",
+                              description=__doc__,
+                              formatter_class=argparse.RawDescriptionHelpFormatter)
+    add_scene_options(p)
     p.add_argument("--out", default="drape_out", help="output folder (default drape_out)")
     p.add_argument("--no-vtu", action="store_true", help="skip the VTU series")
     p.add_argument("--json", action="store_true", help="print summary.json to stdout")
-    p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=run)
+
+
+def _length_or_zero(text, name):
+    from jaxtex.units import parse_length
+
+    t = str(text).strip()
+    if t in ("0", "0.0", "0mm", "0m"):
+        return 0.0
+    neg = t.startswith("-")
+    return (-1.0 if neg else 1.0) * parse_length(t[1:] if neg else t, name)
+
+
+def scene_inputs(args) -> dict:
+    """The drape described by the shared options: dict(name, fabric, mold, process,
+    scene keywords of :func:`jaxtex.scenes.drape.drape_scene`)."""
+    from jaxtex.scenes import Process
+
+    name, fabric, mold, side, cut = _inputs(args)
+    parts = str(args.offset).split(",")
+    if len(parts) != 2:
+        raise JaxtexError(f"--offset must be dx,dy (e.g. 10mm,5mm), got {args.offset!r}")
+    off = tuple(_length_or_zero(v, "--offset") for v in parts)
+    if args.steps < 1:
+        raise JaxtexError(f"--steps must be >= 1, got {args.steps}")
+    for opt, v in (("--tool-friction", args.tool_friction), ("--gravity", args.gravity)):
+        if not (math.isfinite(v) and v >= 0):
+            raise JaxtexError(f"{opt} must be a number >= 0, got {v}")
+    process = Process(cut_angle_deg=cut, offset_m=off, gravity_m_per_s2=args.gravity,
+                      tool_friction=args.tool_friction, stroke_m=mold.stroke,
+                      blank_holder_pressure_Pa=float(mold.blank_holder_pressure))
+    from jaxtex.units import parse_length
+
+    kw = dict(side_m=side, element_m=parse_length(args.element, "--element"),
+              imperfection_m=_length_or_zero(args.imperfection, "--imperfection"),
+              seed=args.seed, n_steps=args.steps, quasi_static=not args.dynamic,
+              self_contact_m=_length_or_zero(args.self_contact, "--self-contact"))
+    return dict(name=name, fabric=fabric, mold=mold, process=process, scene_kw=kw)
 
 
 def _inputs(args):
     from jaxtex.mold import punch_die, sphere
-    from jaxtex.solve.drape import parse_length
+    from jaxtex.units import parse_length
 
     side = 0.45
-    cut = 0.0
+    cut = args.default_cut
     bhp = 0.0
     geo = dict(punch_radius=0.1, die_radius=0.103, die_fillet=0.01, stroke=0.1)
     if args.case:
@@ -92,20 +143,12 @@ def _inputs(args):
 
 
 def run(args) -> int:
-    from jaxtex.solve.drape import drape, parse_length
+    from jaxtex.scenes.drape import DrapeOptions, drape_scene, solve_drape
 
-    element = parse_length(args.element, "--element")
-    imperf = 0.0 if str(args.imperfection).strip() in ("0", "0.0") else parse_length(
-        args.imperfection, "--imperfection")
-    if args.steps < 1:
-        raise JaxtexError(f"--steps must be >= 1, got {args.steps}")
-    self_contact = 0.0 if str(args.self_contact).strip() in ("0", "0.0") else parse_length(
-        args.self_contact, "--self-contact")
-    name, fabric, mold, side, cut = _inputs(args)
-    res = drape(fabric, mold, side_m=side, element_m=element, cut_angle_deg=cut,
-                imperfection_m=imperf, seed=args.seed, n_steps=args.steps, g=args.gravity,
-                mu=args.mu, quasi_static=not args.dynamic, progress=not args.quiet,
-                self_contact_m=self_contact)
+    d = scene_inputs(args)
+    scene = drape_scene(d["fabric"], d["process"], d["mold"], **d["scene_kw"])
+    res = solve_drape(scene, DrapeOptions(progress=not args.quiet))
+    name = d["name"]
     summary = write_outputs(res, args.out, name=name, vtu=not args.no_vtu)
     if args.json:
         print(json.dumps(summary, indent=2))

@@ -42,6 +42,7 @@ import os
 import sys
 
 from jaxtex.errors import JaxtexError
+from jaxtex.sheet.handover import fabric_areal_density  # noqa: F401 (re-export)
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -199,17 +200,6 @@ def _check_preset_name(c: _Ctx, name: str) -> None:
     if name not in names:
         raise c.err("[fabric] preset", f"expected a built-in sample name, one of {names}, "
                     f"got {name!r}")
-
-
-def fabric_areal_density(spec) -> float:
-    """Areal density (kg/m^2) of a FabricSpec: sum over warp and weft of titer * density
-    (yarn mass per length times yarns per width; crimp neglected)."""
-    try:
-        return float(spec.warp.titer_kg_per_m * spec.warp.density_per_m
-                     + spec.weft.titer_kg_per_m * spec.weft.density_per_m)
-    except AttributeError:
-        raise JaxtexError(f"fabric spec {type(spec).__name__} has no warp/weft yarns "
-                          "to take an areal density from") from None
 
 
 def read_case(path, *, check_files: bool = False) -> MeasurementCase:

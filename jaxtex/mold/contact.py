@@ -40,20 +40,39 @@ def smooth_penalty(p, delta):
                      0.5 * p * p - 0.5 * delta * p + delta * delta / 6.0)
 
 
+def penalty_density(p, delta):
+    """Penalty energy per unit kappa*area of a penetration p (m): the smoothed law
+    :func:`smooth_penalty` for ``delta`` > 0, the plain quadratic max(p, 0)^2 / 2 at
+    ``delta`` = 0 (its limit). The one contact law of every scene."""
+    q = jnp.maximum(p, 0.0)
+    d = jnp.maximum(delta, 1e-300)
+    return jnp.where(delta > 0, smooth_penalty(p, d), 0.5 * q * q)
+
+
+def penalty_force_density(p, delta):
+    """d :func:`penalty_density` / dp (m): the normal force per unit kappa*area."""
+    q = jnp.clip(p, 0.0, jnp.maximum(delta, 0.0))
+    d = jnp.maximum(delta, 1e-300)
+    smooth = jnp.where(p < delta, q * q / (2.0 * d), p - 0.5 * delta)
+    return jnp.where(delta > 0, smooth, jnp.maximum(p, 0.0))
+
+
 def penetration(x, t, mold, gap: float = 0.0):
     """Penetrations max(g - d, 0) (n_bodies, n) in m of nodes ``x`` (n, 3) at load t."""
     return jnp.maximum(gap - mold.sdf(x, t), 0.0)
 
 
-def penalty_energy(x, t, mold, node_area, kappa, gap: float = 0.0):
-    """Quadratic penalty energy (J) of nodes ``x`` (n, 3) against all bodies of ``mold``."""
-    pen = penetration(x, t, mold, gap)
-    return 0.5 * kappa * jnp.sum(node_area[None, :] * pen * pen)
+def penalty_energy(x, t, mold, node_area, kappa, gap: float = 0.0, delta: float = 0.0):
+    """Penalty energy (J) of nodes ``x`` (n, 3) against all bodies of ``mold``
+    (:func:`penalty_density`, smoothing width ``delta`` m; 0 = plain quadratic)."""
+    p = gap - mold.sdf(x, t)
+    return kappa * jnp.sum(node_area[None, :] * penalty_density(p, delta))
 
 
-def normal_forces(x, t, mold, node_area, kappa, gap: float = 0.0):
-    """Contact force magnitudes lambda (n_bodies, n) in N: kappa * A_i * penetration."""
-    return kappa * node_area[None, :] * penetration(x, t, mold, gap)
+def normal_forces(x, t, mold, node_area, kappa, gap: float = 0.0, delta: float = 0.0):
+    """Contact force magnitudes lambda (n_bodies, n) in N: kappa * A_i * dphi/dp."""
+    p = gap - mold.sdf(x, t)
+    return kappa * node_area[None, :] * penalty_force_density(p, delta)
 
 
 def contact_normals(x, t, mold):
@@ -66,14 +85,36 @@ def contact_normals(x, t, mold):
     return jnp.stack([one(b) for b in mold.bodies])
 
 
-def contact_force_vectors(x, t, mold, node_area, kappa, gap: float = 0.0):
+def contact_force_vectors(x, t, mold, node_area, kappa, gap: float = 0.0, delta: float = 0.0):
     """Total contact force on each body (n_bodies, 3) in N: the reaction of the sheet.
 
     The force *on the sheet* from body b is sum_i lambda_bi n_bi; the body feels minus it.
     """
-    lam = normal_forces(x, t, mold, node_area, kappa, gap)
+    lam = normal_forces(x, t, mold, node_area, kappa, gap, delta)
     n = contact_normals(x, t, mold)
     return -jnp.sum(lam[..., None] * n, axis=1)
+
+
+def push_out(x, t, mold, gap):
+    """Nodes inside a body at load t moved out along its SDF gradient (a predictor's
+    contact correction); others unchanged. (n, 3) m."""
+    d = mold.sdf(x, t)  # (nb, n)
+    nrm = contact_normals(x, t, mold)
+    push = jnp.maximum(gap - d, 0.0)
+    return x + jnp.sum(push[..., None] * nrm, axis=0)
+
+
+def nodal_contact_energy(x, area, t, mold, kappa, gap, delta):
+    """Contact energy (J) of one node ``x`` (3,) of lumped area ``area`` against every
+    body (:func:`penalty_density`) plus the blank-holder pressure work: the nodal term
+    of the drape scenes."""
+    dist = mold.sdf(x, t)  # (nb,)
+    E = kappa * area * jnp.sum(penalty_density(gap - dist, delta))
+    if mold.has_blank_holder:
+        r = jnp.sqrt(x[0] ** 2 + x[1] ** 2 + 1e-30)
+        s = jax.nn.sigmoid((r - mold.holder_inner_radius) / 2e-3)
+        E = E + mold.blank_holder_pressure * area * s * x[2]
+    return E
 
 
 def blank_holder_energy(x, mold, node_area, width: float | None = None):

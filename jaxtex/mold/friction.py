@@ -42,3 +42,10 @@ def friction_energy(x, x_prev, t, t_prev, mold, mu, lam_prev, normals_prev, eps:
     ut = u - un * normals_prev
     y = jnp.sqrt(jnp.sum(ut * ut, axis=-1) + 1e-30)
     return mu * jnp.sum(lam_prev * f0(y, eps))
+
+
+def nodal_friction_energy(x, x_prev, t, t_prev, mold, mu, lam_prev, normals_prev, eps):
+    """:func:`friction_energy` of one node: ``x``, ``x_prev`` (3,), ``lam_prev`` (nb,),
+    ``normals_prev`` (nb, 3); the nodal friction term of the drape scenes (J)."""
+    return friction_energy(x[None], x_prev[None], t, t_prev, mold, mu, lam_prev[:, None],
+                           normals_prev[:, None, :], eps)

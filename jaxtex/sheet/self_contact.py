@@ -15,7 +15,7 @@ The candidate pairs are a host-side set (:func:`candidate_pairs`): pairs closer 
 reach in 3-D but farther apart than an exclusion distance in the reference (flat)
 sheet, so a smooth sheet has none and only folds bring pairs in. The set is fixed
 during a Newton solve (a fixed sparsity pattern) and rebuilt when nodes have moved
-enough to bring new pairs within reach (:mod:`jaxtex.solve.drape`); a line-search test
+enough to bring new pairs within reach (:mod:`jaxtex.scenes.drape`); a line-search test
 (:func:`crossings`) rejects Newton steps that would carry a node through a candidate
 triangle, which the band alone cannot stop.
 """
@@ -60,12 +60,14 @@ def point_triangle_distance(p: Vec3, a: Vec3, b: Vec3, c: Vec3) -> Float[Array, 
 def self_contact_fn(xl, d, params, load):
     """Element term of one pair: ``xl`` (4, 3) = node, then the triangle's vertices (J).
 
-    ``d``: ``area`` the node's lumped area (m^2), ``thickness`` t_c (m), ``w`` 1 for a
+    ``d``: ``area`` the node's lumped area (m^2), ``thickness`` t_c (m; the drape passes
+    ``params['self_contact_m']`` instead), ``w`` 1 for a
     real pair and 0 for padding. Uses ``params['kappa']`` and ``params['delta']``.
     """
     dist = point_triangle_distance(xl[0], xl[1], xl[2], xl[3])
-    return (d["w"] * params["kappa"] * d["area"]
-            * smooth_penalty(d["thickness"] - dist, params["delta"]))
+    # the drape scene passes the thickness as a parameter (differentiable)
+    t_c = params["self_contact_m"] if "self_contact_m" in params else d["thickness"]
+    return d["w"] * params["kappa"] * d["area"] * smooth_penalty(t_c - dist, params["delta"])
 
 
 def candidate_pairs(x: Float[np.ndarray, "n 3"], X: Float[np.ndarray, "n 2"],

@@ -117,6 +117,18 @@ def _energy_grad(problem, x, params, load, c, xhat):
                               + _inertia_energy(y, c, xhat))(x)
 
 
+def warm_up(problem: Problem, x, params, load=None, *, hessian: str = "auto") -> None:
+    """Compile every kernel one Newton iteration of :func:`minimize` can call on this
+    problem (energy, gradient, the element Hessians it may assemble), so that a caller
+    can report compile time apart from solve time."""
+    xj = jnp.asarray(x)
+    _energy(problem, xj, params, load, None, None).block_until_ready()
+    _energy_grad(problem, xj, params, load, None, None)[1].block_until_ready()
+    pat = pattern_for(problem)
+    for project in ((True,) if hessian == "projected" else (True, False)):
+        assemble_pair_blocks(problem, pat, xj, params, load, project)
+
+
 def hessian_matrix(problem: Problem, x, params, load=None, *, fixed_mask=None, c=None,
                    project: bool = False):
     """Free-DOF Hessian (scipy CSC) at x; exact unless ``project``. Returns (K, reduced)."""
@@ -148,7 +160,8 @@ def minimize(energy_fn: Problem | Callable, x0, params, *, fixed_mask=None,
     ``(c (n,) or (n,3), xhat (n,3))`` adding ``sum c/2 |x - xhat|^2``.
     ``admissible(x, x_trial) -> bool``: the line search rejects (halves) trial points for
     which it is False (e.g. a node passing through the sheet, which an energy band
-    cannot stop within one step).
+    cannot stop within one step). ``callback(info: dict)`` after every iteration; when it
+    returns True the solve stops there (not converged, message "stopped by the callback").
     """
     opts = options or NewtonOptions()
     t0 = time.perf_counter()
@@ -308,9 +321,10 @@ def minimize(energy_fn: Problem | Callable, x0, params, *, fixed_mask=None,
             mu = max(mu / 10.0, opts.regularization)
         if opts.verbose:
             print(f"  newton {it}: E={E:.12e} |g|={gn:.3e} alpha={alpha:g} mu={mu:.1e}")
-        if callback is not None:
-            callback(dict(iteration=it, energy=E, residual=gn, alpha=alpha, mu=mu, kind=kind,
-                          x=x, grad=g))
+        if callback is not None and callback(dict(iteration=it, energy=E, residual=gn,
+                                                  alpha=alpha, mu=mu, kind=kind, x=x, grad=g)):
+            msg = "stopped by the callback"
+            break
         if not np.isfinite(gn):
             msg = "non-finite gradient"
             break

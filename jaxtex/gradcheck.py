@@ -1,0 +1,226 @@
+"""Check the gradients of a drape setup: adjoint (``jax.grad``) vs central differences.
+
+Differentiable simulators can return silently wrong, zero or NaN gradients through
+contact and buckling; :func:`gradcheck` shows a user whether theirs are right.
+
+**Metric** (smooth, documented in :mod:`jaxtex.metrics.wrinkles`): ``fold_measure`` of
+the final state, the area-weighted RMS out-of-surface deviation (m) of the wall and
+flange nodes after removing its axisymmetric (ring-mean) part -- zero for a fold-free
+axisymmetric drape.
+
+**Parameters** are the dotted paths of the inputs: ``fabric.<FabricSpec leaf>`` (e.g.
+``fabric.friction``, ``fabric.warp.density_per_m``), ``process.<Process field>``
+(``process.offset_m[0]`` for a component), ``mold.punch_radius``, ``mold.die_radius``,
+``mold.die_fillet``.
+
+**Finite differences**: central, step h = ``rel_step`` (1e-4) x max(|value|, typical
+scale of the parameter), every run with the solver constants of the base scene (contact
+penalty, quasi-static inertia, force tolerances) held fixed, at the tight force tolerance
+``rtol`` (1e-9 of a_max h per node). The gradient-direction check perturbs all
+parameters at once along the adjoint gradient (in units of their scales). A check whose
+two runs end on different fold branches (different fold count or a different stability
+of the final state) is flagged ``"branch_changed": true`` and has no relative error.
+"""
+
+from __future__ import annotations
+
+import re
+import sys
+import time
+from collections.abc import Callable
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from jaxtex.errors import JaxtexError
+
+DEFAULT_WRT = ("fabric.friction", "fabric.warp.density_per_m", "fabric.warp.semi_width_m",
+               "fabric.warp.tensile_stiffness_N", "process.cut_angle_deg",
+               "process.tool_friction", "process.gravity_m_per_s2", "process.offset_m[0]",
+               "process.offset_m[1]", "mold.punch_radius")
+# typical magnitudes (the FD step floor for parameters whose value is 0)
+SCALES = {"process.cut_angle_deg": 1.0, "process.rotation_deg": 1.0,
+          "process.offset_m": 1e-3, "process.tool_friction": 0.1,
+          "process.gravity_m_per_s2": 1.0, "process.blank_holder_pressure_Pa": 100.0}
+MOLD_FIELDS = {"punch_radius": (0, "radius"), "die_radius": (1, "radius"),
+               "die_fillet": (1, "fillet")}
+_PATH = re.compile(r"^(fabric|process|mold)((?:\.[A-Za-z_][A-Za-z0-9_]*)+)(?:\[(\d+)\])?$")
+
+
+def _parse(name: str):
+    m = _PATH.match(name)
+    if not m:
+        raise JaxtexError(f"--wrt: {name!r} is not a parameter path like fabric.friction, "
+                          "process.tool_friction, process.offset_m[0] or mold.punch_radius")
+    root, dotted, index = m.group(1), m.group(2)[1:].split("."), m.group(3)
+    return root, dotted, None if index is None else int(index)
+
+
+def _getter(name: str, inputs: dict) -> Callable:
+    """A function inputs -> the parameter's array (for eqx.tree_at), checked on ``inputs``."""
+    root, dotted, _ = _parse(name)
+    if root == "mold":
+        if len(dotted) != 1 or dotted[0] not in MOLD_FIELDS:
+            raise JaxtexError(f"--wrt: unknown mould field {name!r} (known: "
+                              f"{', '.join('mold.' + k for k in MOLD_FIELDS)})")
+        body, field = MOLD_FIELDS[dotted[0]]
+        if len(inputs["mold"].bodies) <= body or not hasattr(inputs["mold"].bodies[body], field):
+            raise JaxtexError(f"--wrt: the {inputs['mold'].name} mould has no {dotted[0]}")
+        return lambda d: getattr(d["mold"].bodies[body], field)
+    if root == "fabric" and not hasattr(inputs["fabric"], "warp"):
+        raise JaxtexError(f"--wrt {name}: fabric.* parameters need a FabricSpec (--sample), "
+                          "not stiffness entries")
+
+    def get(d):
+        obj = d[root]
+        for part in dotted:
+            obj = getattr(obj, part)
+        return obj
+
+    try:
+        v = get(inputs)
+    except AttributeError:
+        raise JaxtexError(f"--wrt: {name!r} names no input (fabric.<FabricSpec leaf>, "
+                          f"process.<field>, mold.<field>)") from None
+    if not (hasattr(v, "dtype") and jnp.issubdtype(v.dtype, jnp.inexact)):
+        raise JaxtexError(f"--wrt: {name!r} is not a continuous parameter")
+    return get
+
+
+def _value(name, inputs):
+    v = _getter(name, inputs)(inputs)
+    idx = _parse(name)[2]
+    return float(v if idx is None else v[idx])
+
+
+def _shift(inputs: dict, name: str, delta):
+    get = _getter(name, inputs)
+    idx = _parse(name)[2]
+    v = get(inputs)
+    new = v + delta if idx is None else v.at[idx].add(delta)
+    return eqx.tree_at(get, inputs, new)
+
+
+def _scale(name, value):
+    root, dotted, _ = _parse(name)
+    key = f"{root}.{'.'.join(dotted)}"
+    return max(abs(value), SCALES.get(key, 0.0)) or 1.0
+
+
+def explicit_yarn_axes(spec):
+    """``spec`` with the derived yarn semi-axes written in explicitly (a semi-axis given
+    as 0 is derived, and a derivative at the switch is meaningless)."""
+    from jaxtex.unitcell.geometry import yarn_section
+
+    for side in ("warp", "weft"):
+        y = getattr(spec, side)
+        a, b = yarn_section(y, 1.0 / y.density_per_m)
+        spec = eqx.tree_at(lambda f, s=side: (getattr(f, s).semi_width_m,
+                                              getattr(f, s).semi_thickness_m), spec,
+                           (jnp.asarray(float(a)), jnp.asarray(float(b))))
+    return spec
+
+
+def gradcheck(fabric, process, mold, *, wrt=DEFAULT_WRT, rel_step: float = 1e-4,
+              rtol: float = 1e-9, log: Callable[[str], None] | None = None,
+              **scene_kw) -> dict:
+    """Adjoint vs central-difference gradients of the fold measure (module docstring).
+
+    ``fabric`` a FabricSpec (or stiffness entries: then no ``fabric.*``), ``process`` a
+    :class:`~jaxtex.scenes.process.Process`, ``mold`` a Mold; ``scene_kw`` the other
+    :func:`~jaxtex.scenes.drape.drape_scene` keywords. Returns the JSON-ready report
+    ``{"metric", "base_point", "rtol", "fd_step_rule", "checks": [...], "seconds"}``.
+    """
+    from jaxtex.metrics.wrinkles import fold_measure, wrinkle_metrics
+    from jaxtex.scenes import drape_scene, drape_states, last_result
+    from jaxtex.scenes.drape import node_areas
+
+    t0 = time.perf_counter()
+    say = log or (lambda s: print(s, file=sys.stderr, flush=True))
+    if hasattr(fabric, "warp"):
+        fabric = explicit_yarn_axes(fabric)
+    inputs = {"fabric": fabric, "process": process, "mold": mold}
+    wrt = list(wrt)
+    for name in wrt:
+        _getter(name, inputs)
+    base = drape_scene(fabric, process, mold, rtol=rtol, **scene_kw)
+    area = node_areas(base.mesh)
+    consts = base.constants
+
+    def metric(d):
+        s = drape_scene(d["fabric"], d["process"], d["mold"], rtol=rtol, constants=consts,
+                        **scene_kw)
+        x = drape_states(s)[-1]
+        return fold_measure(x, d["mold"], area, t=1.0)
+
+    def run(d):
+        """(metric value, branch signature) of one solve."""
+        v = float(metric(d))
+        res = last_result()
+        w = wrinkle_metrics(res.final, res.mold, t=1.0, element_m=res.scene.h_m)
+        return v, (int(w["fold_count"]), res.step_stats[-1].get("stable"))
+
+    say(f"gradcheck: forward + adjoint ({base.mesh.n_nodes} nodes)")
+    value, grad = jax.value_and_grad(metric)(inputs)
+    branch0 = run(inputs)[1]
+    checks = []
+    for name in wrt:
+        v = _value(name, inputs)
+        h = rel_step * _scale(name, v)
+        get, idx = _getter(name, grad), _parse(name)[2]
+        g = get(grad)
+        analytic = float(g if idx is None else g[idx])
+        say(f"gradcheck: {name} = {v:.6g}, step {h:.3g}")
+        (fp, bp), (fm, bm) = run(_shift(inputs, name, h)), run(_shift(inputs, name, -h))
+        checks.append(_entry(name, analytic, fp, fm, h, bp, bm, branch0, value=v, step=h))
+    # along the gradient itself, in the parameters' own scales
+    sc = np.array([_scale(c["parameter"], c["value"]) for c in checks])
+    ga = np.array([c["analytic"] for c in checks]) * sc
+    norm = float(np.linalg.norm(ga))
+    if norm > 0:
+        u = ga / norm
+        h = rel_step
+
+        def along(s):
+            d = inputs
+            for c, ui, si in zip(checks, u, sc, strict=True):
+                d = _shift(d, c["parameter"], s * ui * si)
+            return run(d)
+
+        say("gradcheck: along the gradient direction")
+        (fp, bp), (fm, bm) = along(h), along(-h)
+        checks.append(_entry("direction", norm, fp, fm, h, bp, bm, branch0, value=0.0,
+                             step=h))
+    return {"metric": "fold_measure_m: area-weighted RMS deviation (m) of wall+flange "
+                      "nodes from the die surface, axisymmetric ring mean removed",
+            "value": float(value), "base_point": _base_point(inputs, scene_kw),
+            "rtol": rtol,
+            "fd_step_rule": f"central difference, h = {rel_step:g} * max(|value|, "
+                            "typical scale); direction: h = "
+                            f"{rel_step:g} along the unit gradient in scaled units",
+            "checks": checks, "seconds": time.perf_counter() - t0}
+
+
+def _entry(name, analytic, fp, fm, h, bp, bm, b0, *, value, step):
+    fd = (fp - fm) / (2.0 * h)
+    changed = not (bp == bm == b0)
+    denom = max(abs(analytic), abs(fd))
+    rel = None if changed or denom == 0 else abs(analytic - fd) / denom
+    return {"parameter": name, "value": value, "step": step, "analytic": analytic,
+            "finite_difference": fd, "relative_error": rel, "branch_changed": changed}
+
+
+def _base_point(inputs, scene_kw) -> dict:
+    from jaxtex.scenes.process import process_dict
+
+    out = {"process": process_dict(inputs["process"]),
+           "mold": {k: float(getattr(inputs["mold"].bodies[b], f))
+                    for k, (b, f) in MOLD_FIELDS.items()
+                    if len(inputs["mold"].bodies) > b
+                    and hasattr(inputs["mold"].bodies[b], f)}}
+    out.update({k: (float(v) if isinstance(v, (int, float)) else str(v))
+                for k, v in scene_kw.items() if not callable(v)})
+    return out
+

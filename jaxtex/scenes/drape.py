@@ -1,0 +1,968 @@
+"""The drape scene: a flat fabric sheet pressed into a rigid mould (punch and die, sphere).
+
+**Scene** (:class:`DrapeScene`, an ``equinox.Module``): the reference mesh, the per-element
+sheet material (A, D, areal density, yarn angle to the specimen edges), the mould, the
+:class:`~jaxtex.scenes.process.Process`, the imperfection amplitude and the solver
+constants that every gradient holds fixed (:class:`SolverConstants`: contact penalty,
+quasi-static inertia, force tolerances). Built by :func:`drape_scene`, a JAX function of
+the fabric and the process, so ``jax.grad`` passes through it.
+
+**Model** (DESIGN.md section 3): the square specimen (centred, edges along the mould
+x, y axes, then rotated by ``process.rotation_deg`` and moved by ``process.offset_m``)
+lies flat at z = 0 with a seeded out-of-plane imperfection. The mould's bodies move with
+the load parameter t in [0, 1]; each load step t_{k-1} -> t_k minimises
+
+    Phi_k(x) = E_membrane(x) + E_bending(x) + E_gravity(x) + E_contact(x, t_k)
+               + E_holder(x) + D_friction(x; x_{k-1}, lagged normal forces)
+               + sum_i c_i / 2 |x_i - xhat_i|^2
+
+(orthotropic St. Venant-Kirchhoff membrane, quadratic CR bending, gravity
+``process.gravity_m_per_s2``, the contact law of :mod:`jaxtex.mold.contact`, the lagged
+smoothed-Coulomb tool friction of :mod:`jaxtex.mold.friction` with coefficient
+``process.tool_friction``, and the BDF1 inertia ``c_i = m_i / dt^2``, ``xhat = x_{k-1} +
+dt v_{k-1}``; quasi-static: a fictitious ``c_i`` = ``constants.qs_c_N_per_m``, xhat =
+x_{k-1}, which removes the rigid in-plane modes of the unsupported sheet without
+stiffening the fold modes).
+
+**Newton**: :func:`jaxtex.solve.newton.minimize` per step (exact Hessian when positive
+definite, else closed-form PSD element Hessians; sparse Cholesky; capped directions,
+Armijo backtracking, step doubling; monotone energy). Each step starts from the secant
+extrapolation of the last two solved states pushed out of the moulds (:func:`predict`).
+A step that does not converge is retried with the load increment halved.
+
+**Tolerances**: the final state is solved to max|grad| <= ``rtol * a_max * h`` (N per
+node); without friction the intermediate steps only select the fold branch and are solved
+to ``path_rtol`` (default 10 ``rtol``); with friction or dynamics every step uses
+``rtol``. Measured on the seed drape (sample A, 10 mm, 5 steps): solving every step to
+1e-3 instead of 1e-4 changed the final surface by 28 mm rms, against 51 mm between two
+imperfection seeds -- a solver tolerance selects a fold branch like an imperfection does.
+
+**Contact** smoothing: the penalty stiffness ramps up over ``penalty_smoothing_m``
+(default 0.2 mm), which stops flange nodes from chattering in and out of contact; the
+stated penetration tolerance is that width (measured maximum on the seed drape: 0.11 mm).
+
+**Gradients**: :func:`trajectory_adjoint` (implicit adjoint through every accepted step;
+the lagged friction data make step k depend on x_{k-1}); :func:`scene_vjp` carries its
+cotangents to every leaf of the scene; :mod:`jaxtex.scenes.differentiable` wraps it all
+as one ``jax.custom_vjp`` function.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+from collections.abc import Callable
+from typing import Any
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from jaxtex._types import Array, Float
+from jaxtex.errors import JaxtexError
+from jaxtex.mold.contact import (
+    contact_normals,
+    nodal_contact_energy,
+    penalty_force_density,
+    penalty_stiffness,
+    push_out,
+)
+from jaxtex.mold.friction import nodal_friction_energy
+from jaxtex.mold.sdf import Mold
+from jaxtex.mold.sdf import from_name as mold_from_name
+from jaxtex.scenes.process import Process, process_dict, rotation_2d, validate_process
+from jaxtex.sheet.handover import (
+    Stiffness,
+    is_fabric_spec,
+    resolve_stiffness,
+    sheet_fields,
+    uniform_material,
+)
+from jaxtex.sheet.material import SheetMaterial, lumped_mass
+from jaxtex.sheet.mesh import SheetMesh, square_mesh
+from jaxtex.solve.newton import NewtonOptions, StepResult, minimize, warm_up
+from jaxtex.solve.results import RESULTS
+from jaxtex.units import parse_length
+
+# ----------------------------------------------------------------------------- the scene
+
+
+class SolverConstants(eqx.Module):
+    """Numerical constants of a drape that every gradient holds fixed (SI).
+
+    ``kappa_N_per_m3`` contact penalty (default 20 a_max / h^2), ``qs_c_N_per_m``
+    quasi-static inertia per node (default 1e-2 d_max / h^2), ``gtol_N`` /
+    ``gtol_path_N`` force tolerances of the final and intermediate states,
+    ``penalty_smoothing_m`` contact smoothing width, ``contact_gap_m`` contact offset,
+    ``friction_eps_m`` friction regularisation slip. Finite differences of a drape must
+    reuse one scene's constants (``drape_scene(..., constants=base.constants)``).
+    """
+
+    kappa_N_per_m3: Float[Array, ""]
+    qs_c_N_per_m: Float[Array, ""]
+    gtol_N: Float[Array, ""]
+    gtol_path_N: Float[Array, ""]
+    penalty_smoothing_m: Float[Array, ""]
+    contact_gap_m: Float[Array, ""]
+    friction_eps_m: Float[Array, ""]
+
+
+class DrapeScene(eqx.Module):
+    """Everything a drape solves (module docstring). Array leaves are differentiable
+    (the mesh's reference geometry and the imperfection shape are held constant); the
+    static fields select terms and solver paths."""
+
+    mesh: SheetMesh
+    material: SheetMaterial
+    mold: Mold
+    process: Process
+    imperfection_m: Float[Array, ""]
+    imperfection_shape: Float[Array, " n"]
+    constants: SolverConstants
+    fixed_mask: Any = None
+    self_contact_m: Float[Array, ""] = eqx.field(converter=jnp.asarray, default=0.0)
+    n_steps: int = eqx.field(static=True, default=5)
+    quasi_static: bool = eqx.field(static=True, default=True)
+    duration_s: float = eqx.field(static=True, default=1.0)
+    tool_friction_term: bool = eqx.field(static=True, default=False)
+    self_contact_term: bool = eqx.field(static=True, default=False)
+    side_m: float = eqx.field(static=True, default=0.45)
+    h_m: float = eqx.field(static=True, default=0.01)
+    seed: int = eqx.field(static=True, default=0)
+    source: str = eqx.field(static=True, default="")
+
+    @property
+    def n_nodes(self) -> int:
+        return self.mesh.n_nodes
+
+
+def imperfection_field(X, amplitude_m: float, seed: int, n_modes: int = 24,
+                       min_wavelength_m: float | None = None):
+    """Seeded smooth out-of-plane perturbation z >= 0 (n,), max z = ``amplitude_m``.
+
+    A sum of ``n_modes`` plane waves with random directions, wavelengths between
+    ``min_wavelength_m`` (default 4 element sizes) and the specimen size, random phases;
+    shifted and scaled to [0, amplitude_m] so that no node starts inside the die.
+    """
+    X = np.asarray(X)
+    if amplitude_m == 0.0:
+        return np.zeros(X.shape[0])
+    rng = np.random.default_rng(seed)
+    L = float(np.ptp(X[:, 0]))
+    h = L / max(math.sqrt(X.shape[0]) - 1.0, 1.0)
+    lmin = 4 * h if min_wavelength_m is None else min_wavelength_m
+    lam = np.exp(rng.uniform(math.log(lmin), math.log(L), n_modes))
+    ang = rng.uniform(0, 2 * math.pi, n_modes)
+    ph = rng.uniform(0, 2 * math.pi, n_modes)
+    k = 2 * math.pi / lam
+    z = np.sum(np.cos((X[:, :1] * np.cos(ang) + X[:, 1:2] * np.sin(ang)) * k + ph), axis=1)
+    z = (z - z.min()) / max(np.ptp(z), 1e-300)
+    return amplitude_m * z
+
+
+def _concrete(x) -> bool:
+    return not isinstance(x, jax.core.Tracer)
+
+
+def _fixed_mask(fixed_mask, mesh) -> np.ndarray | None:
+    """``fixed_mask`` as an (n, 3) bool array (None: nothing held)."""
+    if fixed_mask is None:
+        return None
+    if callable(fixed_mask):
+        fixed_mask = fixed_mask(np.asarray(mesh.X))
+    fm = np.asarray(fixed_mask)
+    if fm.shape != (mesh.n_nodes, 3) or fm.dtype != bool:
+        raise JaxtexError(f"fixed_mask must be a bool array of shape ({mesh.n_nodes}, 3) "
+                          f"(mesh nodes x xyz), got {fm.dtype} {fm.shape}")
+    return fm if fm.any() else None
+
+
+def _mold_with_process(mold: Mold, process_bhp) -> Mold:
+    """The mould with a blank-holder ring when the process presses one (static switch)."""
+    if mold.has_blank_holder or not _concrete(process_bhp) or float(process_bhp) <= 0:
+        return mold
+    if not math.isfinite(mold.die_radius):
+        raise JaxtexError(f"process.blank_holder_pressure_Pa > 0 needs a mould with a die, "
+                          f"got {mold.name!r}")
+    rc = math.sqrt(mold.die_radius ** 2 + 2.0 * mold.die_radius * mold.die_fillet)
+    return dataclasses.replace(mold, holder_inner_radius=rc)
+
+
+def drape_scene(
+    fabric,
+    process: Process | None = None,
+    mold: Mold | str = "punch_die",
+    *,
+    side_m: float = 0.45,
+    element_m: float = 0.01,
+    imperfection_m=2e-4,
+    seed: int = 0,
+    n_steps: int = 5,
+    quasi_static: bool = True,
+    duration_s: float = 1.0,
+    qs_inertia: float = 1e-2,
+    penalty_factor: float = 20.0,
+    contact_gap_m: float = 0.0,
+    penalty_smoothing_m: float = 2e-4,
+    friction_eps_m: float = 1e-4,
+    rtol: float = 1e-4,
+    path_rtol: float | None = None,
+    mesh_pattern: str = "diagonal",
+    tool_friction_term: bool | None = None,
+    self_contact_m: float = 0.0,
+    fixed_mask=None,
+    material: SheetMaterial | None = None,
+    constants: SolverConstants | None = None,
+) -> DrapeScene:
+    """A :class:`DrapeScene`, pure JAX in ``fabric`` and ``process``.
+
+    ``fabric``: a FabricSpec (homogenised by the unit cell, differentiable), a preset name,
+    a dict of entries or a :class:`~jaxtex.sheet.handover.Stiffness`. ``process``: the
+    :class:`Process` (default: all zero at the mould's stroke). ``material``: per-element
+    fields to use instead of the fabric's uniform ones (a mosaic, a misalignment field).
+    ``constants``: reuse another scene's solver constants (finite differences); by default
+    the penalty is ``penalty_factor * a_max / h^2``, the quasi-static inertia
+    ``qs_inertia * d_max / h^2`` and the force tolerances ``rtol`` / ``path_rtol`` times
+    ``a_max * h`` (N per node). ``tool_friction_term`` adds the friction term even at
+    zero coefficient (default: when ``process.tool_friction`` is traced or > 0).
+    Raises JaxtexError on bad input.
+    """
+    if isinstance(mold, str):
+        mold = mold_from_name(mold)
+    if not isinstance(mold, Mold):
+        raise JaxtexError(f"mold must be a jaxtex.mold.Mold or a name, got {type(mold).__name__}")
+    side_m = parse_length(side_m, "side_m")
+    element_m = parse_length(element_m, "element_m")
+    if math.isfinite(mold.punch_radius) and element_m > mold.punch_radius / 10 * (1 + 1e-9):
+        raise JaxtexError(f"element_m must be <= punch_radius/10 = {mold.punch_radius / 10} m "
+                          f"to resolve the {mold.name} mould, got {element_m} m")
+    if int(n_steps) != n_steps or n_steps < 1:
+        raise JaxtexError(f"n_steps must be a positive integer, got {n_steps!r}")
+    if not (math.isfinite(float(self_contact_m)) and float(self_contact_m) >= 0):
+        raise JaxtexError(f"self_contact_m must be a thickness >= 0 in m, got {self_contact_m!r}")
+    if process is None:
+        process = Process(stroke_m=mold.stroke, blank_holder_pressure_Pa=float(
+            mold.blank_holder_pressure))
+    validate_process(process)
+    if _concrete(imperfection_m) and not (math.isfinite(float(imperfection_m))
+                                          and float(imperfection_m) >= 0):
+        raise JaxtexError(f"imperfection_m must be a length >= 0 in m, got {imperfection_m!r}")
+    mold = _mold_with_process(mold, process.blank_holder_pressure_Pa)
+
+    if isinstance(fabric, (str, dict)) or not (is_fabric_spec(fabric)
+                                                or isinstance(fabric, Stiffness)):
+        fabric, _ = resolve_stiffness(fabric)
+    if is_fabric_spec(fabric) and _concrete(fabric.friction):
+        resolve_stiffness(fabric)  # host-side validation (positive definite A, D)
+    A, D, rho = sheet_fields(fabric)
+    source = fabric.source if isinstance(fabric, Stiffness) else "homogenised FabricSpec"
+
+    mesh = square_mesh(side_m, element_m, mesh_pattern)
+    h = side_m / max(1, round(side_m / element_m))
+    if material is None:
+        material = uniform_material(mesh.n_tris, A, D, rho)
+    elif material.A.shape != (mesh.n_tris, 3, 3):
+        raise JaxtexError(f"material.A must have shape ({mesh.n_tris}, 3, 3) for this mesh, "
+                          f"got {material.A.shape}")
+    friction_acts = not _concrete(process.tool_friction) or float(process.tool_friction) > 0
+    friction_on = friction_acts if tool_friction_term is None else bool(tool_friction_term)
+    if constants is None:
+        a_max = jax.lax.stop_gradient(jnp.max(jnp.abs(A)))
+        d_max = jax.lax.stop_gradient(jnp.max(jnp.abs(D)))
+        if path_rtol is None:
+            # frictionless quasi-static: the path only selects the fold branch
+            path_rtol = rtol if (friction_acts or not quasi_static) else 10.0 * float(rtol)
+        gtol = float(rtol) * a_max * h
+        constants = SolverConstants(
+            kappa_N_per_m3=jnp.asarray(penalty_stiffness(a_max, h, penalty_factor)),
+            qs_c_N_per_m=jnp.asarray(qs_inertia * d_max / (h * h)),
+            gtol_N=jnp.asarray(gtol),
+            gtol_path_N=jnp.maximum(float(path_rtol) * a_max * h, gtol),
+            penalty_smoothing_m=jnp.asarray(float(penalty_smoothing_m)),
+            contact_gap_m=jnp.asarray(float(contact_gap_m)),
+            friction_eps_m=jnp.asarray(float(friction_eps_m)))
+    fm = _fixed_mask(fixed_mask, mesh)
+    shape = imperfection_field(mesh.X, 1.0, int(seed))
+    return DrapeScene(
+        mesh=mesh, material=material, mold=mold, process=process,
+        imperfection_m=jnp.asarray(imperfection_m, float),
+        imperfection_shape=jnp.asarray(shape), constants=constants,
+        fixed_mask=None if fm is None else jnp.asarray(fm), n_steps=int(n_steps),
+        quasi_static=bool(quasi_static), duration_s=float(duration_s),
+        tool_friction_term=friction_on, self_contact_m=jnp.asarray(float(self_contact_m)),
+        self_contact_term=float(self_contact_m) > 0,
+        side_m=side_m, h_m=h, seed=int(seed), source=source)
+
+
+# ----------------------------------------------------------------------------- scene -> solve
+
+
+def scene_params(scene: DrapeScene) -> dict:
+    """The differentiable pytree the energy terms read (pure JAX in the scene): the
+    material with the process cut angle added to its yarn angle, the mould at the
+    process stroke and blank-holder pressure, gravity, tool friction, the constants."""
+    p, c, mold = scene.process, scene.constants, scene.mold
+    mat = eqx.tree_at(lambda m: m.cut_angle_rad, scene.material,
+                      scene.material.cut_angle_rad + jnp.deg2rad(p.cut_angle_deg))
+    if mold.stroke > 0:
+        scale = p.stroke_m / mold.stroke
+        bodies = tuple(eqx.tree_at(lambda b: b.travel, b, b.travel * scale)
+                       for b in mold.bodies)
+        mold = eqx.tree_at(lambda m: m.bodies, mold, bodies)
+    mold = eqx.tree_at(lambda m: m.blank_holder_pressure, mold, p.blank_holder_pressure_Pa)
+    return {"material": mat, "mold": mold, "kappa": c.kappa_N_per_m3, "gap": c.contact_gap_m,
+            "mu": p.tool_friction, "delta": c.penalty_smoothing_m,
+            "eps_friction": c.friction_eps_m, "g": p.gravity_m_per_s2,
+            "self_contact_m": scene.self_contact_m}
+
+
+def scene_x0(scene: DrapeScene) -> Float[Array, "n 3"]:
+    """The imperfect flat start (n, 3), m: reference square rotated by
+    ``process.rotation_deg`` about the mould axis, moved by ``process.offset_m``, lifted
+    by ``imperfection_m`` times the seeded unit shape."""
+    p = scene.process
+    xy = scene.mesh.X @ rotation_2d(p.rotation_deg).T + p.offset_m[None, :]
+    z = scene.imperfection_m * scene.imperfection_shape
+    return jnp.concatenate([xy, z[:, None]], axis=1)
+
+
+def _contact_fn(xl, d, params, load):
+    return nodal_contact_energy(xl[0], d["area"], load["t"], params["mold"], params["kappa"],
+                                params["gap"], params["delta"])
+
+
+def _friction_fn(xl, d, params, load):
+    i = d["nid"]
+    return nodal_friction_energy(xl[0], load["x_prev"][i], load["t"], load["t_prev"],
+                                 params["mold"], params["mu"], load["lam_prev"][:, i],
+                                 load["nrm_prev"][:, i, :], params["eps_friction"])
+
+
+def _inertia_fn(xl, d, params, load):
+    r = xl[0] - load["xhat"][d["nid"]]
+    return 0.5 * load["c"][d["nid"]] * jnp.sum(r * r)
+
+
+def _gravity_fn(xl, d, params, load):
+    """Potential of the weight of one triangle: rho * area * g * mean z (J)."""
+    rho = params["material"].areal_density[d["eid"]]
+    return rho * d["area"] * params["g"] * jnp.mean(xl[:, 2])
+
+
+def node_areas(mesh):
+    """Lumped nodal areas (n,) m^2: a third of each adjacent triangle's area."""
+    return jnp.zeros(mesh.n_nodes).at[mesh.tris.reshape(-1)].add(
+        jnp.repeat(mesh.area / 3.0, 3))
+
+
+def build_problem(mesh, *, tool_friction: bool):
+    """The drape's Problem: sheet membrane and bending, gravity (``params['g']``),
+    nodal contact (+ tool friction, + inertia)."""
+    from jaxtex.sheet.energy import sheet_problem
+    from jaxtex.solve.problem import ElementTerm, nodal_term
+
+    n = mesh.n_nodes
+    base = sheet_problem(mesh, g=0.0)
+    nid = jnp.arange(n)
+    grav = ElementTerm(conn=mesh.tris, fn=_gravity_fn, data={"eid": jnp.arange(mesh.n_tris),
+                                                             "area": mesh.area},
+                       name="gravity", project=False, constant_hessian=True)
+    terms = [grav, nodal_term(_contact_fn, n, data={"area": node_areas(mesh), "nid": nid},
+                              name="contact")]
+    if tool_friction:
+        terms.append(nodal_term(_friction_fn, n, data={"nid": nid}, name="friction"))
+    terms.append(nodal_term(_inertia_fn, n, data={"nid": nid}, project=False,
+                            name="inertia", constant_hessian=True))
+    return base.with_terms(*terms)
+
+
+def _lagged(x, t, mold, area, kappa, gap, delta):
+    """Normal contact forces lambda (nb, n) in N and unit normals (nb, n, 3) at x."""
+    xj = jnp.asarray(x)
+    lam = kappa * area[None, :] * penalty_force_density(gap - mold.sdf(xj, t), delta)
+    return lam, contact_normals(xj, t, mold)
+
+
+_lagged_jit = jax.jit(_lagged)
+_push_out = jax.jit(push_out)
+
+
+def predict(x_prev, x_pp, t_new, t_prev, t_pp, mold, gap, secant: bool = True):
+    """Start of the Newton iteration for the step t_prev -> t_new: the secant extrapolation
+    of the last two accepted states, then nodes pushed out of the moulds. Only the start
+    point changes; the minimised potential not."""
+    x = np.asarray(x_prev)
+    if secant and x_pp is not None and t_prev > t_pp:
+        x = x + (t_new - t_prev) / (t_prev - t_pp) * (x - np.asarray(x_pp))
+    return np.asarray(_push_out(jnp.asarray(x), float(t_new), mold, float(gap)))
+
+
+@eqx.filter_jit
+def _term_energy(term, x, params, load):
+    return term.energy(x, params, load)
+
+
+def _diagnostics(problem, x, params, load, area, t):
+    """Energies by term (J), contact force per body (N), max penetration (m)."""
+    xj = jnp.asarray(x)
+    e = {}
+    for term in problem.terms:
+        if term.name == "inertia":
+            continue
+        e[term.name] = float(_term_energy(term, xj, params, load))
+    mold = params["mold"]
+    lam, nrm = _lagged_jit(xj, t, mold, area, params["kappa"], params["gap"], params["delta"])
+    f = -np.asarray(jnp.sum(lam[..., None] * nrm, axis=1))
+    pen = float(np.max(np.maximum(float(params["gap"]) - np.asarray(mold.sdf(xj, t)), 0.0)))
+    return e, f, pen
+
+
+# ----------------------------------------------------------------------------- result
+
+
+@dataclasses.dataclass
+class DrapeOptions:
+    """Host-side options of :func:`solve_drape` (they do not change the solved model).
+
+    ``max_newton`` iterations per step, ``max_cutbacks`` load halvings per step,
+    ``hessian`` Newton Hessian policy ('auto', 'projected', 'exact'), ``predictor``
+    ('secant' or 'previous'), ``max_step_m`` Newton step cap per node (default h/2),
+    ``escape_saddles`` saddle escapes at the final state, ``progress`` a tqdm bar,
+    ``callback(k, x, stats)`` after each accepted step, ``newton_callback(dict)`` per
+    Newton iteration, ``keep_lagged`` keep what the adjoint needs.
+    """
+
+    max_newton: int = 300
+    max_cutbacks: int = 6
+    hessian: str = "auto"
+    predictor: str = "secant"
+    max_step_m: float | None = None
+    escape_saddles: int = 4
+    progress: bool = True
+    callback: Callable[[int, np.ndarray, dict], Any] | None = None
+    newton_callback: Callable[[dict], Any] | None = None
+    keep_lagged: bool = True
+
+
+@dataclasses.dataclass
+class DrapeResult:
+    """Outcome of :func:`solve_drape` (host numpy arrays unless noted; SI units).
+
+    * ``states`` (k, n, 3): node positions (m, mould frame) after each accepted step
+      (cut-back sub-steps included), ``loads`` (k,) their load parameters t,
+      ``stroke_m`` (k,) punch travel, ``requested`` the indices of the states at the
+      scene's ``n_steps`` target loads; ``x0`` (n, 3) the imperfect flat start.
+    * ``step_stats``: per accepted step dict(t, newton_iterations, factorizations,
+      residual, cutbacks, seconds, converged, message, stable, result); ``stable`` says
+      whether the exact Hessian of the step's potential is positive definite at the
+      solved state (a local minimum) or not (a saddle).
+    * ``contact_force_N`` (k, n_bodies, 3): total force of the sheet on each body;
+      ``max_penetration_m`` (k,); ``energies`` dict name -> (k,) J.
+    * ``scene``, ``mesh``, ``material``, ``mold``, ``params`` (the pytree the terms read),
+      ``timings`` (compile_s, solve_s, total_s), ``result`` (a :data:`RESULTS` code),
+      ``status`` ("completed" | "interrupted" | "failed: ...", for JSON and people).
+    """
+
+    scene: DrapeScene
+    params: Any
+    x0: np.ndarray
+    states: np.ndarray
+    loads: np.ndarray
+    stroke_m: np.ndarray
+    requested: list
+    step_stats: list
+    contact_force_N: np.ndarray
+    max_penetration_m: np.ndarray
+    energies: dict
+    timings: dict
+    result: int
+    status: str
+    settings: dict
+    lagged: list = dataclasses.field(default_factory=list, repr=False)
+    problem: Any = dataclasses.field(default=None, repr=False)
+    # per step, the terms added to ``problem`` for that step (self-contact pairs)
+    step_terms: list = dataclasses.field(default_factory=list, repr=False)
+
+    @property
+    def mesh(self) -> SheetMesh:
+        return self.scene.mesh
+
+    @property
+    def material(self) -> SheetMaterial:
+        return self.params["material"]
+
+    @property
+    def mold(self) -> Mold:
+        return self.params["mold"]
+
+    def step_problem(self, k: int):
+        """The Problem whose potential step k (0-based) minimised."""
+        return self.problem.with_terms(*self.step_terms[k]) if self.step_terms else self.problem
+
+    @property
+    def final(self) -> np.ndarray:
+        """Last state (n, 3), m."""
+        return self.states[-1] if len(self.states) else self.x0
+
+    @property
+    def completed(self) -> bool:
+        return self.result == RESULTS.successful
+
+    def log(self) -> list[dict]:
+        """Per-step records (JSON-ready): energies, contact forces, solver stats."""
+        out = []
+        for k, st in enumerate(self.step_stats):
+            rec = dict(st)
+            rec["step"] = k
+            rec["stroke_m"] = float(self.stroke_m[k])
+            rec["max_penetration_m"] = float(self.max_penetration_m[k])
+            rec["energies_J"] = {n: float(v[k]) for n, v in self.energies.items()}
+            rec["contact_force_N"] = {
+                b: [float(c) for c in self.contact_force_N[k, j]]
+                for j, b in enumerate(self.mold.body_names)}
+            out.append(rec)
+        return out
+
+
+def scene_settings(scene: DrapeScene) -> dict:
+    """JSON-ready description of a concrete scene (what summary.json records)."""
+    c = scene.constants
+    p = process_dict(scene.process)
+    A = np.asarray(scene.material.A[0])
+    D = np.asarray(scene.material.D[0])
+    return dict(
+        side_m=scene.side_m, element_m=scene.h_m, h_m=scene.h_m,
+        cut_angle_deg=p["cut_angle_deg"], rotation_deg=p["rotation_deg"],
+        offset_m=p["offset_m"], g=p["gravity_m_per_s2"], tool_friction=p["tool_friction"],
+        tool_friction_term=scene.tool_friction_term,
+        blank_holder_pressure_Pa=p["blank_holder_pressure_Pa"], stroke=p["stroke_m"],
+        imperfection_m=float(scene.imperfection_m), seed=scene.seed, n_steps=scene.n_steps,
+        quasi_static=scene.quasi_static, duration_s=scene.duration_s,
+        kappa_N_per_m3=float(c.kappa_N_per_m3),
+        qs_c_N_per_m=float(c.qs_c_N_per_m) if scene.quasi_static else None,
+        gtol_N=float(c.gtol_N), gtol_path_N=float(c.gtol_path_N),
+        penalty_smoothing_m=float(c.penalty_smoothing_m),
+        contact_gap_m=float(c.contact_gap_m), self_contact_m=float(scene.self_contact_m),
+        nodes=scene.mesh.n_nodes, elements=scene.mesh.n_tris, mold=scene.mold.name,
+        stiffness_source=scene.source, A_voigt_N_per_m=A.tolist(), D_voigt_N_m=D.tolist(),
+        areal_density=float(scene.material.areal_density[0]))
+
+
+# ----------------------------------------------------------------------------- solve
+
+
+def _passes_through(x_old, x_new, sc) -> bool:
+    """Whether x_new has more self-intersecting triangle pairs than x_old."""
+    from jaxtex.metrics.intersections import self_intersections
+
+    return (self_intersections(x_new, sc["tris"])["count"]
+            > self_intersections(x_old, sc["tris"])["count"])
+
+
+def _self_contact_term(pairs, sc):
+    from jaxtex.sheet.self_contact import padded_pairs, self_contact_fn
+    from jaxtex.solve.problem import ElementTerm
+
+    conn, w = padded_pairs(pairs, sc["tris"])
+    data = {"area": jnp.asarray(sc["area"][conn[:, 0]]),
+            "thickness": jnp.full(len(w), sc["thickness"]), "w": jnp.asarray(w)}
+    return ElementTerm(conn=jnp.asarray(conn), fn=self_contact_fn, data=data,
+                       name="self_contact")
+
+
+def _newton(problem, x0, params, load, *, gtol, max_iter, max_step, callback, hessian,
+            escape_saddles, admissible=None) -> StepResult:
+    opts = NewtonOptions(rtol=0.0, atol=gtol, max_iter=max_iter, max_step=max_step,
+                         extrapolate=True, hessian=hessian, max_line_search=25,
+                         check_stability=True, escape_saddles=escape_saddles)
+    return minimize(problem, x0, params, options=opts, load=load, callback=callback,
+                    admissible=admissible)
+
+
+def _solve_step(problem, xs, params, load, sc, *, max_iter, callback, **kw):
+    """One load step on ``problem`` plus, when ``sc`` is given, the self-contact pairs
+    found at the start; whenever a node has moved more than ``sc['refresh_m']`` since they
+    were checked, they are searched again and, if new pairs came within reach, the solve
+    restarts there with the union (the Newton callback returns True to stop it). Newton
+    steps that carry a node through a candidate triangle are rejected.
+    Returns (StepResult with the iterations of all restarts, the Problem, number of pairs)."""
+    if sc is None:
+        return _newton(problem, xs, params, load, max_iter=max_iter, callback=callback,
+                       **kw), problem, 0
+    from jaxtex.sheet.self_contact import candidate_pairs, crossings
+
+    x_c, used = np.asarray(xs), 0
+    pairs = candidate_pairs(x_c, sc["X"], sc["tris"], sc["reach_m"], sc["exclude_m"])
+    while True:
+        prob = problem.with_terms(_self_contact_term(pairs, sc))
+        if used >= max_iter:
+            return (StepResult(x_c, False, used, float("nan"), float("nan"),
+                               "max_iter reached (self-contact pairs rebuilt)"), prob,
+                    len(pairs))
+        known = {tuple(p) for p in pairs.tolist()}
+        state = {"ref": x_c, "done": 0, "new": None}
+
+        def cb(d, known=known, state=state):
+            state["done"] = d["iteration"]
+            if callback is not None:
+                callback(d)
+            if np.max(np.linalg.norm(d["x"] - state["ref"], axis=1)) > sc["refresh_m"]:
+                new = candidate_pairs(d["x"], sc["X"], sc["tris"], sc["reach_m"],
+                                      sc["exclude_m"])
+                if not {tuple(p) for p in new.tolist()} <= known:
+                    state["new"] = (np.array(d["x"]), new)
+                    return True  # stop this solve: restart with the new pairs
+                state["ref"] = np.array(d["x"])  # same pairs: keep the solve going
+            return False
+
+        res = _newton(prob, x_c, params, load, max_iter=max_iter - used, callback=cb,
+                      admissible=lambda a, b, p=pairs: crossings(a, b, p) == 0, **kw)
+        if state["new"] is not None:
+            used += state["done"]
+            # keep the old pairs too: fewer restarts (far pairs carry no energy)
+            x_c, pairs = state["new"][0], np.unique(np.vstack([pairs, state["new"][1]]),
+                                                    axis=0)
+            continue
+        return dataclasses.replace(res, iterations=res.iterations + used), prob, len(pairs)
+
+
+def solve_drape(scene: DrapeScene, options: DrapeOptions | None = None) -> DrapeResult:
+    """Solve a concrete :class:`DrapeScene` on the host (sparse Cholesky Newton per load
+    step). Ctrl-C or a step that fails after all cut-backs ends the run early with the
+    states so far (``result.result`` / ``result.status`` say which); never raises for a
+    diverging solve."""
+    opt = options or DrapeOptions()
+    if opt.predictor not in ("secant", "previous"):
+        raise JaxtexError(f"predictor must be 'secant' or 'previous', got {opt.predictor!r}")
+    t_start = time.perf_counter()
+    mesh, n_steps = scene.mesh, scene.n_steps
+    n = mesh.n_nodes
+    params = scene_params(scene)
+    mold = params["mold"]
+    x0 = np.asarray(scene_x0(scene))
+    c = scene.constants
+    gap, h = float(c.contact_gap_m), scene.h_m
+    problem = build_problem(mesh, tool_friction=scene.tool_friction_term)
+    fixed = None if scene.fixed_mask is None else np.asarray(scene.fixed_mask)
+    if fixed is not None:
+        problem = problem.with_dirichlet(fixed)
+    area = node_areas(mesh)
+    mass = np.asarray(lumped_mass(mesh, params["material"]))
+    if scene.quasi_static:
+        c_node, dt = np.full(n, float(c.qs_c_N_per_m)), None
+    else:
+        dt = scene.duration_s / n_steps
+        c_node = mass / dt**2
+    settings = scene_settings(scene)
+    settings.update(max_newton=int(opt.max_newton), hessian=opt.hessian,
+                    predictor=opt.predictor, escape_saddles=int(opt.escape_saddles))
+    gtol, gtol_path = float(c.gtol_N), float(c.gtol_path_N)
+    mstep = 0.5 * h if opt.max_step_m is None else float(opt.max_step_m)
+    self_contact = None
+    if scene.self_contact_term:
+        # pairs within reach of 2 h (no pair farther than that can close while nodes move
+        # less than refresh + max_step), ignoring pairs within 3 h in the flat sheet
+        t_c = float(scene.self_contact_m)
+        self_contact = dict(thickness=t_c, X=np.asarray(mesh.X),
+                            tris=np.asarray(mesh.tris), area=np.asarray(area),
+                            refresh_m=0.25 * h, reach_m=t_c + 2.0 * h, exclude_m=3.0 * h)
+
+    def make_load(t, t_prev, x_prev, v_prev, lam_prev, nrm_prev, dt_k):
+        xhat = x_prev if (scene.quasi_static or dt_k is None) else x_prev + dt_k * v_prev
+        cc = c_node if scene.quasi_static else mass / dt_k**2
+        return {"t": jnp.asarray(float(t)), "t_prev": jnp.asarray(float(t_prev)),
+                "x_prev": jnp.asarray(x_prev), "lam_prev": lam_prev, "nrm_prev": nrm_prev,
+                "xhat": jnp.asarray(xhat), "c": jnp.asarray(cc)}
+
+    def lagged_at(x, t):
+        return _lagged_jit(jnp.asarray(x), t, mold, area, params["kappa"], params["gap"],
+                           params["delta"])
+
+    # compile once (timed) on the start state
+    tc = time.perf_counter()
+    lam0, nrm0 = lagged_at(x0, 0.0)
+    load0 = make_load(0.0, 0.0, x0, np.zeros_like(x0), lam0, nrm0, dt)
+    warm_up(problem, x0, params, load0, hessian=opt.hessian)
+    predict(x0, None, 0.0, 0.0, 0.0, mold, gap)
+    _diagnostics(problem, x0, params, load0, area, 0.0)
+    compile_s = time.perf_counter() - tc
+
+    states, loads, stats, forces, pens, lagged, step_terms = [], [], [], [], [], [], []
+    requested: list[int] = []
+    energies: dict[str, list] = {}
+    x_prev, v_prev, t_prev = x0.copy(), np.zeros_like(x0), 0.0
+    x_pp, t_pp = None, 0.0
+    lam_prev, nrm_prev = lam0, nrm0
+    code, status = RESULTS.successful, "completed"
+    bar = None
+    if opt.progress:
+        try:
+            from tqdm.auto import tqdm
+
+            bar = tqdm(total=n_steps, desc=f"drape {mold.name}", unit="step",
+                       leave=True, dynamic_ncols=True)
+        except ImportError:  # pragma: no cover
+            bar = None
+    targets = [(k + 1) / n_steps for k in range(n_steps)]
+    ts = time.perf_counter()
+    try:
+        k_target = 0
+        while k_target < len(targets) and code == RESULTS.successful:
+            t_goal = targets[k_target]
+            dt_frac = t_goal - t_prev
+            cut = 0
+            while True:
+                t_try = t_prev + dt_frac
+                dt_k = None if dt is None else dt * dt_frac * n_steps
+                load = make_load(t_try, t_prev, x_prev, v_prev, lam_prev, nrm_prev, dt_k)
+                t1 = time.perf_counter()
+                xs = predict(x_prev, x_pp, t_try, t_prev, t_pp, mold, gap,
+                             secant=opt.predictor == "secant")
+                if fixed is not None:
+                    xs = np.where(fixed, x0, xs)
+                if self_contact is not None and _passes_through(x_prev, xs, self_contact):
+                    # the secant jump would carry the sheet through itself
+                    xs = predict(x_prev, None, t_try, t_prev, t_pp, mold, gap)
+                    if fixed is not None:
+                        xs = np.where(fixed, x0, xs)
+                final = abs(t_try - 1.0) < 1e-12
+                res, problem_k, n_pairs = _solve_step(
+                    problem, xs, params, load, self_contact, gtol=gtol if final else gtol_path,
+                    max_iter=opt.max_newton, max_step=mstep, callback=opt.newton_callback,
+                    hessian=opt.hessian,
+                    escape_saddles=int(opt.escape_saddles) if final else 0)
+                sec = time.perf_counter() - t1
+                if res.converged and np.all(np.isfinite(res.x)):
+                    break
+                cut += 1
+                if cut > opt.max_cutbacks:
+                    code = RESULTS.load_step_failed
+                    status = (f"failed: step to t={t_try:.4f} did not converge after "
+                              f"{opt.max_cutbacks} cut-backs ({res.message})")
+                    break
+                dt_frac *= 0.5
+            if code != RESULTS.successful:
+                break
+            x = res.x
+            e, f, pen = _diagnostics(problem_k, x, params, load, area, t_try)
+            if opt.keep_lagged:
+                lagged.append({"t": t_try, "t_prev": t_prev, "dt": dt_k})
+            v_new = (x - x_prev) / dt_k if dt_k else np.zeros_like(x)
+            st = dict(t=float(t_try), newton_iterations=int(res.iterations),
+                      factorizations=int(res.factorizations),
+                      failed_line_searches=int(res.failed_line_searches),
+                      residual=float(res.residual_norm), cutbacks=cut, seconds=sec,
+                      converged=bool(res.converged), message=res.message,
+                      stable=res.stable, saddle_escapes=int(res.saddle_escapes),
+                      energy_J=float(res.energy))
+            if self_contact is not None:
+                st["self_contact_pairs"] = n_pairs
+                step_terms.append(problem_k.terms[len(problem.terms):])
+            states.append(x)
+            loads.append(t_try)
+            stats.append(st)
+            forces.append(f)
+            pens.append(pen)
+            for name, v in e.items():
+                energies.setdefault(name, []).append(v)
+            lam_prev, nrm_prev = lagged_at(x, t_try)
+            # the flat start is not an equilibrium: extrapolate only between solved states
+            x_pp, t_pp = (x_prev, t_prev) if states[:-1] else (None, 0.0)
+            x_prev, v_prev, t_prev = x, v_new, t_try
+            if abs(t_try - t_goal) < 1e-12:
+                k_target += 1
+                requested.append(len(states) - 1)
+                if bar is not None:
+                    bar.update(1)
+            if bar is not None:
+                bar.set_postfix(stroke=f"{t_try * mold.stroke * 1e3:.1f}mm",
+                                newton=res.iterations, cut=cut, refresh=False)
+            if opt.callback is not None:
+                opt.callback(len(states) - 1, x, st)
+    except KeyboardInterrupt:
+        code, status = RESULTS.interrupted, "interrupted"
+    finally:
+        if bar is not None:
+            bar.close()
+    solve_s = time.perf_counter() - ts
+    k = len(states)
+    nb = len(mold.bodies)
+    stroke = float(scene.process.stroke_m)
+    return DrapeResult(
+        scene=scene, params=params, x0=x0,
+        states=np.asarray(states).reshape(k, n, 3), loads=np.asarray(loads),
+        stroke_m=np.asarray(loads) * stroke, requested=requested, step_stats=stats,
+        contact_force_N=np.asarray(forces).reshape(k, nb, 3),
+        max_penetration_m=np.asarray(pens), energies={n_: np.asarray(v) for n_, v in
+                                                      energies.items()},
+        timings=dict(compile_s=compile_s, solve_s=solve_s,
+                     total_s=time.perf_counter() - t_start),
+        result=int(code), status=status, settings=settings, lagged=lagged, problem=problem,
+        step_terms=step_terms)
+
+
+# ----------------------------------------------------------------------------- adjoint
+
+
+def _step_load(xkm1, xkm2, p, aux):
+    """Load dict of step k as a function of the two previous states and the parameters
+    (lagged contact data of x_{k-1}; BDF1 predictor xhat)."""
+    lam, nrm = _lagged(xkm1, aux["t_prev"], p["mold"], aux["area"], p["kappa"], p["gap"],
+                       p["delta"])
+    if aux["qs"]:
+        c, xhat = aux["c_qs"], xkm1
+    else:
+        c = lumped_mass(aux["mesh"], p["material"]) / aux["dt"] ** 2
+        v = (xkm1 - xkm2) / aux["dt_prev"] if aux["dt_prev"] else jnp.zeros_like(xkm1)
+        xhat = xkm1 + aux["dt"] * v
+    return {"t": aux["t"], "t_prev": aux["t_prev"], "x_prev": xkm1, "lam_prev": lam,
+            "nrm_prev": nrm, "xhat": xhat, "c": c}
+
+
+_step_load_jit = eqx.filter_jit(_step_load)
+
+
+@eqx.filter_jit
+def _step_vjp(problem, xk, xkm1, xkm2, p, aux, lam):
+    """Cotangents (x_{k-1}, x_{k-2}, params) of lam . g_k, g_k = dPhi_k/dx at x_k."""
+    def g(a, b, q):
+        load = _step_load(a, b, q, aux)
+        return jax.grad(lambda y: problem.energy(y, q, load))(xk)
+
+    return jax.vjp(g, xkm1, xkm2, p)[1](lam)
+
+
+def trajectory_adjoint(result: DrapeResult, loss_fn: Callable, params=None):
+    """Gradient of ``loss_fn(states (k, n, 3) jnp, params) -> scalar`` through the drape.
+
+    Implicit adjoint over every accepted step: each step satisfies g_k(x_k; x_{k-1},
+    x_{k-2}, theta) = grad Phi_k = 0, so going backwards H_k lambda_k = dL/dx_k -
+    sum_{j=k+1,k+2} (d g_j / d x_k)^T lambda_j with the exact Hessian H_k, and
+    dL/dtheta = partial L - sum_k (d g_k / d theta)^T lambda_k. One sparse factorisation
+    per step, mixed second derivatives by VJPs of the gradient; no unrolled Newton
+    iterations. The lagged friction data are functions of the previous state, so friction
+    couples the steps. Held DOFs (``fixed_mask``) are constants.
+
+    Returns (value, d loss / d params (a pytree like ``result.params``), d loss / d x0
+    (n, 3): the flat start's cotangent, through the inertia and lagged terms of step 1).
+    """
+    from jaxtex.solve.linsolve import solve_hessian
+    from jaxtex.solve.newton import hessian_matrix
+
+    if not result.lagged or len(result.lagged) != len(result.states):
+        raise JaxtexError("trajectory_adjoint needs a result of solve_drape with "
+                          "DrapeOptions(keep_lagged=True)")
+    params = result.params if params is None else params
+    scene = result.scene
+    mold_area = node_areas(scene.mesh)
+    qs = scene.quasi_static
+    K = len(result.states)
+    X = [jnp.asarray(result.x0)] + [jnp.asarray(s) for s in result.states]  # X[k], k=0..K
+    states = jnp.stack(X[1:])
+    c_qs = jnp.full(scene.mesh.n_nodes, scene.constants.qs_c_N_per_m) if qs else None
+
+    def aux_of(k):
+        lg = result.lagged[k - 1]
+        return {"t": jnp.asarray(lg["t"]), "t_prev": jnp.asarray(lg["t_prev"]),
+                "area": mold_area, "c_qs": c_qs, "mesh": scene.mesh, "qs": qs,
+                "dt": None if qs else float(lg["dt"]),
+                "dt_prev": (float(result.lagged[k - 2]["dt"]) if (k >= 2 and not qs)
+                            else None)}
+
+    value, dL = jax.value_and_grad(loss_fn, argnums=(0, 1))(states, params)
+    dL_dx, dL_dp = dL
+    w_next = [jnp.zeros_like(X[0]) for _ in range(K + 3)]  # accumulated -(dg_j/dx_k)^T lam
+    grad_p = dL_dp
+    for k in range(K, 0, -1):
+        xkm2 = X[k - 2] if k >= 2 else X[0]
+        aux = aux_of(k)
+        load = _step_load_jit(X[k - 1], xkm2, params, aux)
+        problem = result.step_problem(k - 1)
+        Hk, red = hessian_matrix(problem, X[k], params, load, project=False,
+                                 fixed_mask=problem.fixed_mask)
+        rhs = np.asarray(dL_dx[k - 1] + w_next[k]).reshape(-1)[red.free_dofs]
+        lam_k = solve_hessian(Hk, red, rhs)
+        lam_full = np.zeros(X[k].size)
+        lam_full[red.free_dofs] = lam_k
+        lam_full = jnp.asarray(lam_full.reshape(X[k].shape))
+        c1, c2, cp = _step_vjp(problem, X[k], X[k - 1], xkm2, params, aux, lam_full)
+        w_next[k - 1] = w_next[k - 1] - c1
+        if k >= 2:
+            w_next[k - 2] = w_next[k - 2] - c2
+        grad_p = jax.tree_util.tree_map(lambda a, b: a - b, grad_p, cp)
+    return float(value), grad_p, w_next[0]
+
+
+def scene_vjp(result: DrapeResult, states_cotangent) -> DrapeScene:
+    """Cotangent of the scene (a DrapeScene-shaped pytree) for a cotangent
+    ``states_cotangent`` (len(requested), n, 3) of the states at the target loads:
+    :func:`trajectory_adjoint` of the linear loss, then the VJP of :func:`scene_params`
+    and :func:`scene_x0`. Mesh geometry and imperfection shape get zero cotangents."""
+    idx = jnp.asarray(result.requested, dtype=int)
+    ct = jnp.asarray(states_cotangent)
+
+    def linear(states, params):
+        return jnp.sum(states[idx] * ct)
+
+    _, gp, gx0 = trajectory_adjoint(result, linear)
+    _, vjp = jax.vjp(lambda s: (scene_params(s), scene_x0(s)), result.scene)
+    (g_scene,) = vjp((gp, gx0))
+    return g_scene
+
+
+# ----------------------------------------------------------------------------- convenience
+
+
+def drape(fabric_or_stiffness, mold: Mold | str = "punch_die", *, cut_angle_deg=0.0,
+          rotation_deg=0.0, offset_m=(0.0, 0.0), g=0.0, tool_friction=0.0,
+          stroke_m=None, mosaic: dict | None = None, options: DrapeOptions | None = None,
+          **kw) -> DrapeResult:
+    """Build a scene (:func:`drape_scene`) and solve it (:func:`solve_drape`): the host
+    entry point of the CLI and of scripts. Process values by keyword (``g`` m/s^2,
+    ``tool_friction`` Coulomb coefficient, ``cut_angle_deg``, ``rotation_deg``,
+    ``offset_m``, ``stroke_m``; the blank-holder pressure is the mould's); ``mosaic``
+    dict(n_tiles, tile_fraction, stiff_factor, soft_factor[, edge_m]); scene keywords
+    of :func:`drape_scene`; :class:`DrapeOptions` fields by keyword or as ``options``.
+    For gradients use :func:`jaxtex.scenes.differentiable.drape_states`.
+    """
+    opt_names = {f.name for f in dataclasses.fields(DrapeOptions)}
+    okw = {k: kw.pop(k) for k in list(kw) if k in opt_names}
+    if options is not None and okw:
+        raise JaxtexError(f"give DrapeOptions either as options= or as keywords, not both "
+                          f"({sorted(okw)})")
+    options = options or DrapeOptions(**okw)
+    for name, v in (("cut_angle_deg", cut_angle_deg), ("g", g),
+                    ("tool_friction", tool_friction), ("rotation_deg", rotation_deg)):
+        if not math.isfinite(float(v)):
+            raise JaxtexError(f"{name} must be finite, got {v!r}")
+    if isinstance(mold, str):
+        mold = mold_from_name(mold)
+    if not isinstance(mold, Mold):
+        raise JaxtexError(f"mold must be a jaxtex.mold.Mold or a name, got {type(mold).__name__}")
+    process = Process(cut_angle_deg=cut_angle_deg, rotation_deg=rotation_deg,
+                      offset_m=offset_m, gravity_m_per_s2=g, tool_friction=tool_friction,
+                      blank_holder_pressure_Pa=float(mold.blank_holder_pressure),
+                      stroke_m=mold.stroke if stroke_m is None else stroke_m)
+    if mosaic is not None:
+        base = drape_scene(fabric_or_stiffness, process, mold, **kw)
+        kw["material"] = mosaic_material(base.material, base.mesh, mosaic)
+    return solve_drape(drape_scene(fabric_or_stiffness, process, mold, **kw), options)
+
+
+MOSAIC_KEYS = ("n_tiles", "tile_fraction", "stiff_factor", "soft_factor")
+
+
+def mosaic_material(material, mesh, m: dict):
+    """``material`` with the mosaic dict ``m`` applied (:func:`jaxtex.sheet.material.mosaic`;
+    values may be traced for gradients)."""
+    from jaxtex.sheet.material import mosaic as apply_mosaic
+
+    miss = [k for k in MOSAIC_KEYS if k not in m]
+    extra = [k for k in m if k not in MOSAIC_KEYS + ("edge_m",)]
+    if miss or extra:
+        raise JaxtexError(f"mosaic needs keys {list(MOSAIC_KEYS)} (+ optional edge_m), "
+                          f"missing {miss}, unknown {extra}")
+    return apply_mosaic(material, mesh, m["n_tiles"], m["tile_fraction"], m["stiff_factor"],
+                        m["soft_factor"], m.get("edge_m"))

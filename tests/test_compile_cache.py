@@ -1,0 +1,69 @@
+"""Persistent compilation cache set-up at import (jaxtex.compile_cache): JAXTEX_CACHE_DIR
+picks the directory or turns the cache off, an unwritable directory falls back to no
+cache with one warning, and a jitted function compiled in one process is loaded from the
+cache in the next (three short subprocesses)."""
+
+import os
+import subprocess
+import sys
+
+from jaxtex import compile_cache
+
+_CHILD_ENV_DROP = ("JAX_COMPILATION_CACHE_DIR", "JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS",
+                   "JAX_PERSISTENT_CACHE_MIN_ENTRY_SIZE_BYTES", "JAX_LOG_COMPILES",
+                   "JAXTEX_CACHE_DIR")
+
+
+def _run(code: str, **env) -> subprocess.CompletedProcess:
+    e = {k: v for k, v in os.environ.items() if k not in _CHILD_ENV_DROP}
+    e.update(JAX_PLATFORMS="cpu", **env)
+    r = subprocess.run([sys.executable, "-c", code], env=e, capture_output=True, text=True,
+                       timeout=120)
+    assert r.returncode == 0, r.stderr
+    return r
+
+
+def test_resolve_dir_precedence(tmp_path):
+    assert compile_cache.resolve_dir({"JAXTEX_CACHE_DIR": str(tmp_path)}) == str(tmp_path)
+    for off in ("off", "OFF", "", " 0 ", "none"):
+        assert compile_cache.resolve_dir({"JAXTEX_CACHE_DIR": off}) is None
+    assert compile_cache._writable(str(tmp_path / "a" / "b"))
+    assert not compile_cache._writable("/proc/jaxtex-no-such-dir")
+
+
+def test_off_and_unwritable_dir_disable_the_cache():
+    code = (
+        "import warnings, jaxtex, jax\n"
+        "print(jax.config.jax_compilation_cache_dir)\n"
+        "from jaxtex import compile_cache as c\n"
+        "with warnings.catch_warnings(record=True) as w:\n"
+        "    warnings.simplefilter('always')\n"
+        "    r = c.setup({'JAXTEX_CACHE_DIR': '/proc/jaxtex-no-such-dir'})\n"
+        "print(r, jax.config.jax_compilation_cache_dir, len(w))\n"
+    )
+    out = _run(code, JAXTEX_CACHE_DIR="off").stdout.split("\n")
+    assert out[0] == "None"
+    assert out[1] == "None None 1"
+
+
+def test_compiled_function_is_a_cache_hit_in_the_next_process(tmp_path):
+    cache = tmp_path / "jcache"
+    # the function compiles in ~10 ms: lower the write threshold (the env var wins over
+    # jaxtex's 0.1 s default); jax_log_compiles logs cache hits as warnings
+    code = (
+        "import jaxtex, jax, jax.numpy as jnp\n"
+        "print(jax.config.jax_compilation_cache_dir)\n"
+        "jax.config.update('jax_log_compiles', True)\n"
+        "f = jax.jit(lambda x: jnp.sin(x) @ jnp.cos(x).T + 1.0)\n"
+        "print(float(f(jnp.arange(12.0).reshape(3, 4))[0, 0]))\n"
+    )
+    env = dict(JAXTEX_CACHE_DIR=str(cache), JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS="0")
+    r1 = _run(code, **env)
+    assert r1.stdout.split("\n")[0] == str(cache)
+    files1 = {p.name for p in cache.iterdir() if "-cache" in p.name}
+    assert any(name.startswith("jit__lambda") for name in files1), sorted(files1)
+    r2 = _run(code, **env)
+    files2 = {p.name for p in cache.iterdir() if "-cache" in p.name}
+    assert files2 == files1  # nothing new compiled and written
+    assert r2.stdout.split("\n")[1] == r1.stdout.split("\n")[1]
+    assert "Persistent compilation cache hit for 'jit__lambda" in r2.stderr, r2.stderr
