@@ -4,7 +4,7 @@ count, penetration, and one adjoint gradient relative to the forward solve.
 
     python benchmarks/bench_drape.py [--only-10mm] [--steps N] [--no-grad] [--repeat N]
 
-Every run uses :func:`jaxtex.solve.drape.drape`'s defaults (what ``jaxtex drape`` does)
+Every run uses :func:`jaxtex.scenes.drape.drape_scene`'s defaults (what ``jaxtex drape`` does)
 unless ``--steps`` overrides the number of load steps.
 
 Writes benchmarks/results/drape.json and prints a table. Sample A's stiffness is the
@@ -25,7 +25,8 @@ import numpy as np
 import jaxtex  # noqa: F401
 from jaxtex.metrics import self_intersections, wrinkle_metrics
 from jaxtex.mold import punch_die
-from jaxtex.solve.drape import drape, drape_value_and_grad, resolve_stiffness
+from jaxtex.scenes.drape import DrapeOptions, drape_scene, scene_vjp, solve_drape
+from jaxtex.sheet.handover import resolve_stiffness
 
 FALLBACK_A = dict(a1111=8559.0, a2222=8559.0, a1212=311.2, a1122=14.2, d11=5e-6, d22=5e-6,
                   areal_density=0.080)
@@ -47,7 +48,8 @@ def run(element_m, n_steps, grad, stiff):
     mold = punch_die()
     t0 = time.perf_counter()
     kw = {} if n_steps is None else dict(n_steps=n_steps)
-    res = drape(stiff, mold, element_m=element_m, progress=False, **kw)
+    scene = drape_scene(stiff, None, mold, element_m=element_m, **kw)
+    res = solve_drape(scene, DrapeOptions(progress=False))
     wall = time.perf_counter() - t0
     w = wrinkle_metrics(res.final, mold, element_m=element_m)
     its = int(sum(s["newton_iterations"] for s in res.step_stats))
@@ -70,16 +72,15 @@ def run(element_m, n_steps, grad, stiff):
                iterations_per_step=[int(s["newton_iterations"]) for s in res.step_stats],
                peak_rss_gb=peak_rss_gb())
     if grad and res.completed:
-        import jax.numpy as jnp
-
+        # one adjoint gradient of the mean final height (the scene cotangent: every
+        # material, process and mould leaf) against the forward solve it reuses
+        ct = np.zeros((len(res.requested),) + res.final.shape)
+        ct[-1, :, 2] = 1.0 / res.final.shape[0]
         t1 = time.perf_counter()
-        _, g, r2 = drape_value_and_grad(lambda s, p: jnp.mean(s[-1][:, 2]), stiff, mold,
-                                        element_m=element_m, progress=False, **kw)
-        tg = time.perf_counter() - t1
-        row["forward_plus_adjoint_s"] = tg
-        row["adjoint_s"] = tg - r2.timings["total_s"]
-        row["adjoint_over_forward"] = row["adjoint_s"] / max(r2.timings["solve_s"], 1e-9)
-        row["grad_mean_z_d_a1212"] = g["A"]["a1212"]
+        g = scene_vjp(res, ct)
+        row["adjoint_s"] = time.perf_counter() - t1
+        row["adjoint_over_forward"] = row["adjoint_s"] / max(res.timings["solve_s"], 1e-9)
+        row["grad_mean_z_d_a1212"] = float(np.sum(np.asarray(g.material.A)[:, 2, 2]))
     return row
 
 

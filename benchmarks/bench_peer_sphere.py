@@ -6,7 +6,7 @@ sample A (a1111 = a2222 = 8559 N/m, a1212 = 311 N/m, bending D = 5e-6 N*m, 0.08 
 over a rigid frictionless sphere under gravity, integrating in time from the flat sheet
 towards rest. Warp holds the centre node at the sphere's pole (VBD, ``--warp-dt``,
 ``--warp-iterations`` Gauss-Seidel sweeps per step, membrane drag ``tri_kd`` and a
-velocity decay per step); jaxtex runs its BDF1 drape (``jaxtex.solve.drape.drape``,
+velocity decay per step); jaxtex runs its BDF1 drape (``jaxtex.scenes.drape.drape``,
 ``--jaxtex-steps`` implicit steps over ``--jaxtex-duration``, the sphere rising
 ``--stroke``) with the centre node's x and y held (z rests on the pole): with a free
 centre the frictionless sheet slides off the ball within 3 s.
@@ -116,16 +116,16 @@ def bdf1_speeds(states: np.ndarray, loads: np.ndarray, duration_s: float) -> lis
 
 
 def run_jaxtex_side(mould, args) -> dict:
-    """jaxtex's BDF1 drape (``jaxtex.solve.drape.drape``) of the same sheet, centre x-y held."""
+    """jaxtex's BDF1 drape (``jaxtex.scenes.drape.drape``) of the same sheet, centre x-y held."""
     try:
-        import jaxtex.solve.drape as drape_mod
+        import jaxtex.scenes.drape as drape_mod
     except ImportError as e:
         return {"status": f"not available: {e}"}
     stiffness = {"a1111": peer_warp.A1111_N_PER_M, "a2222": peer_warp.A1111_N_PER_M,
                  "a1212": peer_warp.A1212_N_PER_M, "a1122": A1122_N_PER_M,
                  "d11": peer_warp.BENDING_N_M, "d22": peer_warp.BENDING_N_M,
                  "areal_density": peer_warp.AREAL_DENSITY_KG_M2}
-    common = dict(g=9.81, mu=0.0, quasi_static=False, imperfection_m=args.imperfection,
+    common = dict(g=9.81, tool_friction=0.0, quasi_static=False, imperfection_m=args.imperfection,
                   seed=0, progress=False, mesh_pattern=args.mesh_pattern,
                   penalty_smoothing_m=args.jaxtex_smoothing, fixed_mask=centre_xy_mask)
     if args.jaxtex_path_rtol > 0:

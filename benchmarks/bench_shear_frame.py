@@ -20,7 +20,7 @@ import jaxtex  # noqa: F401  (x64)
 def main() -> dict:
     from jaxtex.fabric import preset
     from jaxtex.io.curve import read_cao2008_band
-    from jaxtex.solve import shear_frame as sf
+    from jaxtex.scenes import shear_frame as sf
     from jaxtex.unitcell import homogenize, homogenized_dict
     from jaxtex.unitcell import shear as sl
     from optimize.calibrate_friction import calibrate, target_from_normalised

@@ -1,16 +1,23 @@
 """Sheet-core timings: energy+gradient, element-Hessian assembly (exact / PSD-projected),
-SuperLU factorisation + solve, one full Newton iteration; ~8k and ~32k triangles.
+sparse factorisation + solve (the pattern's SymmetricSolver: CHOLMOD when cvxopt is
+installed, else SuperLU; ``JAXTEX_LINSOLVE`` overrides), one full Newton iteration;
+~8k and ~32k triangles.
 
 Prints a table and writes benchmarks/results/sheet.json. Compile times are reported
 separately (first call minus a warm call). Run: python benchmarks/bench_sheet.py
+(``--cells 16`` for a quick check: cells per side of the square mesh, 2 triangles each).
 """
 
 from __future__ import annotations
 
+import argparse
 import json
 import os
 import platform
 import time
+
+# compile times are measured: no persistent compilation cache unless asked for
+os.environ.setdefault("JAXTEX_CACHE_DIR", "off")
 
 import jax
 import jax.numpy as jnp
@@ -19,7 +26,8 @@ import numpy as np
 import jaxtex  # noqa: F401  (x64)
 from jaxtex.sheet import from_entries, sheet_problem, square_mesh
 from jaxtex.solve import NewtonOptions, minimize
-from jaxtex.solve.newton import _energy_grad, _factorize
+from jaxtex.solve.linsolve import backend_name
+from jaxtex.solve.newton import _energy_grad
 from jaxtex.solve.sparse import assemble_pair_blocks, pattern_for
 
 
@@ -70,13 +78,23 @@ def bench(n_cells: int) -> dict:
         r[f"hessian_{key}_assemble_s"] = best
     K = red.matrix(blocks)
     K.data[red.diag_pos] += 1e-8 * np.mean(np.abs(K.data[red.diag_pos]))
+    solver = red.solver()
+    r["linsolve_backend"] = solver.backend
     t = time.perf_counter()
-    lu = _factorize(K)
+    spd = solver.factor(K.data)  # first call includes the symbolic analysis (CHOLMOD)
+    r["factorize_first_s"] = time.perf_counter() - t
+    t = time.perf_counter()
+    spd = solver.factor(K.data)
     r["factorize_s"] = time.perf_counter() - t
-    t = time.perf_counter()
-    lu.solve(np.ones(K.shape[0]))
-    r["solve_s"] = time.perf_counter() - t
-    r["lu_nnz"] = int(lu.L.nnz + lu.U.nnz)
+    r["spd"] = bool(spd)
+    if spd:
+        t = time.perf_counter()
+        solver.solve(np.ones(K.shape[0]))
+        r["solve_s"] = time.perf_counter() - t
+    else:
+        r["solve_s"] = float("nan")
+    if solver._lu is not None:  # SuperLU: fill of the factors
+        r["lu_nnz"] = int(solver._lu.L.nnz + solver._lu.U.nnz)
     r["matrix_nnz"] = int(K.nnz)
     minimize(prob, x, mat, options=NewtonOptions(max_iter=1))  # compiles the line search
     t = time.perf_counter()
@@ -86,18 +104,27 @@ def bench(n_cells: int) -> dict:
     return r
 
 
-def main():
-    rows = [bench(64), bench(128)]
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--cells", type=int, nargs="+", default=[64, 128],
+                    help="cells per side of the square mesh, one run each (default 64 128)")
+    ap.add_argument("--out", default=os.path.join(os.path.dirname(os.path.abspath(__file__)),
+                                                  "results", "sheet.json"))
+    args = ap.parse_args(argv)
+    rows = [bench(n) for n in args.cells]
     keys = ["triangles", "dof", "compile_energy_grad_s", "energy_grad_s",
             "compile_hessian_exact_s", "hessian_exact_assemble_s", "compile_hessian_projected_s",
-            "hessian_projected_assemble_s", "factorize_s", "solve_s", "newton_iteration_s"]
+            "hessian_projected_assemble_s", "factorize_first_s", "factorize_s", "solve_s",
+            "newton_iteration_s"]
     print(f"{'quantity':32s}" + "".join(f"{r['triangles']:>14d}" for r in rows))
     for k in keys[1:]:
         print(f"{k:32s}" + "".join(
             f"{r[k]:>14.4f}" if isinstance(r[k], float) else f"{r[k]:>14d}" for r in rows))
     out = {"machine": platform.processor() or platform.machine(), "cpus": os.cpu_count(),
-           "jax": jax.__version__, "load_average": os.getloadavg(), "results": rows}
-    path = os.path.join(os.path.dirname(__file__), "results", "sheet.json")
+           "jax": jax.__version__, "linsolve_backend": backend_name(),
+           "load_average": os.getloadavg(), "cells": args.cells, "results": rows}
+    path = args.out
+    os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
     with open(path, "w") as f:
         json.dump(out, f, indent=2)
     print("wrote", path)

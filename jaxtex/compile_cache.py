@@ -12,11 +12,18 @@ Directory, first match wins:
    ``jax.config.update("jax_compilation_cache_dir", ...)`` before ``import jaxtex``);
 3. ``$XDG_CACHE_HOME/jaxtex/jax``, else ``~/.cache/jaxtex/jax``.
 
-Entries are written for every computation that compiles in at least
-:data:`MIN_COMPILE_TIME_S` seconds, whatever its size (JAX's defaults, 1 s, would skip
-most of the drape's kernels, which compile in 0.1-1 s each on a 2-core CPU). The
+Every computation is written, whatever its compile time (:data:`MIN_COMPILE_TIME_S`) and
+size. Measured on the seed drape's start-up (10 mm, 2-core CPU, load ~3.5; compile time of
+a second process with the cache filled by a first, two repeats): no cache 23.8 / 25.4 s,
+JAX's default 1 s threshold 13.3 / 10.6 s, 0.1 s 6.6 / 9.0 s, 0 s 5.8 / 6.1 s. With 0 the
+entries do not depend on the machine's load (101 entries, ~1 MB, for that start-up); the
+eager ops' executables (10-40 ms to compile, a few KB each) load faster than they
+compile. What is left in a warm process is tracing and lowering (about 3.4 s and 2.0 s of
+the 6 s), which no persistent cache can skip. The
 ``JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS`` / ``JAX_PERSISTENT_CACHE_MIN_ENTRY_SIZE_BYTES``
-environment variables, when set, win.
+environment variables, when set, win. JAX does not evict entries (its LRU eviction needs
+``jax_compilation_cache_max_size`` and the ``filelock`` package); delete the directory to
+reclaim the space.
 
 JAX does not cache computations with host callbacks (``jax.pure_callback``,
 ``jax.debug.print``): those recompile in every process.
@@ -35,7 +42,7 @@ import warnings
 import jax
 
 #: seconds; computations compiling faster than this are not written to the cache
-MIN_COMPILE_TIME_S = 0.1
+MIN_COMPILE_TIME_S = 0.0
 
 _OFF = {"", "off", "0", "false", "no", "none"}
 

@@ -11,10 +11,12 @@ axisymmetric drape.
 **Parameters** are the dotted paths of the inputs: ``fabric.<FabricSpec leaf>`` (e.g.
 ``fabric.friction``, ``fabric.warp.density_per_m``), ``process.<Process field>``
 (``process.offset_m[0]`` for a component), ``mold.punch_radius``, ``mold.die_radius``,
-``mold.die_fillet``.
+``mold.die_fillet`` (the punch radius moves with the punch centre, so its pole still
+starts on the die-top plane).
 
-**Finite differences**: central, step h = ``rel_step`` (1e-4) x max(|value|, typical
-scale of the parameter), every run with the solver constants of the base scene (contact
+**Finite differences**: central, step h = ``rel_step`` (1e-3) x max(|value|, typical
+scale of the parameter: 10 deg for angles, 10 mm for offsets, 0.1 for the tool friction,
+1 m/s^2 for gravity), every run with the solver constants of the base scene (contact
 penalty, quasi-static inertia, force tolerances) held fixed, at the tight force tolerance
 ``rtol`` (1e-9 of a_max h per node). The gradient-direction check perturbs all
 parameters at once along the adjoint gradient (in units of their scales). A check whose
@@ -41,8 +43,8 @@ DEFAULT_WRT = ("fabric.friction", "fabric.warp.density_per_m", "fabric.warp.semi
                "process.tool_friction", "process.gravity_m_per_s2", "process.offset_m[0]",
                "process.offset_m[1]", "mold.punch_radius")
 # typical magnitudes (the FD step floor for parameters whose value is 0)
-SCALES = {"process.cut_angle_deg": 1.0, "process.rotation_deg": 1.0,
-          "process.offset_m": 1e-3, "process.tool_friction": 0.1,
+SCALES = {"process.cut_angle_deg": 10.0, "process.rotation_deg": 10.0,
+          "process.offset_m": 1e-2, "process.tool_friction": 0.1,
           "process.gravity_m_per_s2": 1.0, "process.blank_holder_pressure_Pa": 100.0}
 MOLD_FIELDS = {"punch_radius": (0, "radius"), "die_radius": (1, "radius"),
                "die_fillet": (1, "fillet")}
@@ -96,11 +98,28 @@ def _value(name, inputs):
 
 
 def _shift(inputs: dict, name: str, delta):
+    """``inputs`` with parameter ``name`` moved by ``delta`` (linear in ``delta``). The
+    punch radius moves with its centre, so that its pole stays on the die-top plane at
+    the start (a bigger punch, not an earlier contact)."""
     get = _getter(name, inputs)
     idx = _parse(name)[2]
     v = get(inputs)
     new = v + delta if idx is None else v.at[idx].add(delta)
-    return eqx.tree_at(get, inputs, new)
+    out = eqx.tree_at(get, inputs, new)
+    if name == "mold.punch_radius":
+        out = eqx.tree_at(lambda d: d["mold"].bodies[0].offset0, out,
+                          out["mold"].bodies[0].offset0.at[2].add(delta))
+    return out
+
+
+def _directional(grad, inputs, name) -> float:
+    """The adjoint derivative along the perturbation of :func:`_shift` (grad . tangent)."""
+    moved = _shift(inputs, name, 1.0)
+    pairs = zip(jax.tree_util.tree_leaves(eqx.filter(grad, eqx.is_inexact_array)),
+                jax.tree_util.tree_leaves(eqx.filter(moved, eqx.is_inexact_array)),
+                jax.tree_util.tree_leaves(eqx.filter(inputs, eqx.is_inexact_array)),
+                strict=True)
+    return float(sum(jnp.sum(g * (m - x)) for g, m, x in pairs))
 
 
 def _scale(name, value):
@@ -123,7 +142,7 @@ def explicit_yarn_axes(spec):
     return spec
 
 
-def gradcheck(fabric, process, mold, *, wrt=DEFAULT_WRT, rel_step: float = 1e-4,
+def gradcheck(fabric, process, mold, *, wrt=DEFAULT_WRT, rel_step: float = 1e-3,
               rtol: float = 1e-9, log: Callable[[str], None] | None = None,
               **scene_kw) -> dict:
     """Adjoint vs central-difference gradients of the fold measure (module docstring).
@@ -169,9 +188,7 @@ def gradcheck(fabric, process, mold, *, wrt=DEFAULT_WRT, rel_step: float = 1e-4,
     for name in wrt:
         v = _value(name, inputs)
         h = rel_step * _scale(name, v)
-        get, idx = _getter(name, grad), _parse(name)[2]
-        g = get(grad)
-        analytic = float(g if idx is None else g[idx])
+        analytic = _directional(grad, inputs, name)
         say(f"gradcheck: {name} = {v:.6g}, step {h:.3g}")
         (fp, bp), (fm, bm) = run(_shift(inputs, name, h)), run(_shift(inputs, name, -h))
         checks.append(_entry(name, analytic, fp, fm, h, bp, bm, branch0, value=v, step=h))

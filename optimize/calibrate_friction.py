@@ -1,6 +1,6 @@
 """Inverse calibration of the crossover friction (and named others) from a shear curve.
 
-Model: the fast-path picture frame (:func:`jaxtex.solve.shear_frame.fast_force`) with the
+Model: the fast-path picture frame (:func:`jaxtex.scenes.shear_frame.fast_force`) with the
 unit-cell shear law (:func:`jaxtex.unitcell.shear.shear_law`) of the given fabric.
 
 Parameters that can be fitted (``params``): ``friction`` (the unit cell's crossover
@@ -43,7 +43,7 @@ import numpy as np
 import optax
 
 from jaxtex.errors import JaxtexError
-from jaxtex.solve import shear_frame as sf
+from jaxtex.scenes import shear_frame as sf
 from jaxtex.unitcell import shear as sl
 
 PARAM_NAMES = ("friction", "jam_modulus", "softness", "slip_angle_deg")

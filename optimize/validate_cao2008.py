@@ -74,7 +74,7 @@ def cao2008_fabric(key: str):
 def run(out_dir: str | Path, *, window_deg=(2.0, 40.0), plot=True, verbose=False) -> dict:
     """The whole validation; writes ``out_dir/cao2008.csv``, ``.json`` and ``.png``."""
     from jaxtex.io.curve import read_cao2008_band
-    from jaxtex.solve.bias_extension import bias_extension
+    from jaxtex.scenes.bias_extension import bias_extension
     from jaxtex.unitcell import homogenize, homogenized_dict
     from jaxtex.unitcell import shear as sl
     from optimize.calibrate_friction import calibrate, target_from_normalised
@@ -121,7 +121,7 @@ def run(out_dir: str | Path, *, window_deg=(2.0, 40.0), plot=True, verbose=False
     # onset of wrinkling of the flat clamped plain specimen (linear buckling of the sheet
     # with the unit cell's D and the calibrated law; no Newton solve): the 400 mm frame of
     # the issue and a 200 mm frame (Cao's labs used 145-250 mm)
-    from jaxtex.solve import shear_frame as sf
+    from jaxtex.scenes import shear_frame as sf
 
     props = sf.SheetProperties(h["a1111_N_per_m"], h["a2222_N_per_m"], h["a1122_N_per_m"],
                                h["d11_N_m"], h["d22_N_m"], 0.743)

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from jaxtex.errors import JaxtexError
-from jaxtex.solve import bias_extension as be
+from jaxtex.scenes import bias_extension as be
 from jaxtex.unitcell import shear as sl
 
 LAW = sl.make_law(82.0, jam_stiffness=(170.0, 170.0), cover=(0.81, 0.81))

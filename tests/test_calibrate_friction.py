@@ -8,7 +8,7 @@ import pytest
 from jaxtex.cli import main
 from jaxtex.fabric import preset
 from jaxtex.io.curve import ShearCurve, write_shear_csv
-from jaxtex.solve import shear_frame as sf
+from jaxtex.scenes import shear_frame as sf
 from jaxtex.unitcell import shear as sl
 from optimize.calibrate_friction import calibrate, target_from_curve
 

@@ -48,8 +48,8 @@ def test_off_and_unwritable_dir_disable_the_cache():
 
 def test_compiled_function_is_a_cache_hit_in_the_next_process(tmp_path):
     cache = tmp_path / "jcache"
-    # the function compiles in ~10 ms: lower the write threshold (the env var wins over
-    # jaxtex's 0.1 s default); jax_log_compiles logs cache hits as warnings
+    # the function compiles in ~10 ms: the env var (which wins over jaxtex's threshold)
+    # makes sure it is written; jax_log_compiles logs cache hits as warnings
     code = (
         "import jaxtex, jax, jax.numpy as jnp\n"
         "print(jax.config.jax_compilation_cache_dir)\n"

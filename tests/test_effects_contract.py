@@ -15,20 +15,13 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from drape_setup import BAL, MOLD, PROC, TIGHT
+from drape_setup import draw_in as metric
 
 from jaxtex.effects import apply_effects
 from jaxtex.effects.drape import DRAPE_EFFECTS
 from jaxtex.effects.shear_frame import SHEAR_FRAME_EFFECTS
-from jaxtex.mold import sphere
-from jaxtex.scenes import Process, drape_scene, drape_states
-
-BAL = dict(a1111=8559.0, a2222=6000.0, a1212=311.2, a1122=14.2, d11=2e-4, d22=1.5e-4,
-           areal_density=0.08)
-MOLD = sphere(radius=0.1, stroke=0.004, below=True)
-PROC = Process(cut_angle_deg=15.0, offset_m=(0.004, 0.002), gravity_m_per_s2=9.81,
-               tool_friction=0.2, stroke_m=MOLD.stroke)
-KW = dict(side_m=0.06, element_m=0.01, n_steps=2, imperfection_m=1e-4, seed=1,
-          qs_inertia=1.0, rtol=1e-9)
+from jaxtex.scenes import drape_scene, drape_states
 
 # away-from-nominal parameters of each drape effect
 AWAY = {"tool_friction": {"mu": 0.3}, "gravity": {"g": 12.0},
@@ -36,14 +29,9 @@ AWAY = {"tool_friction": {"mu": 0.3}, "gravity": {"g": 12.0},
         "anisotropy": {"ratio": 1.3}}
 
 
-def metric(states):
-    x = states[-1]
-    return jnp.mean(jnp.sqrt(x[:, 0] ** 2 + x[:, 1] ** 2)) + jnp.mean(x[:, 2])
-
-
 @pytest.fixture(scope="module")
 def scene():
-    return drape_scene(BAL, PROC, MOLD, **KW)
+    return drape_scene(BAL, PROC, MOLD, **TIGHT)
 
 
 @pytest.fixture(scope="module")
@@ -124,7 +112,7 @@ FRAME_AWAY = {"misalignment": {"angle_deg": 2.0},
 @pytest.mark.parametrize("name", sorted(SHEAR_FRAME_EFFECTS))
 def test_shear_frame_effect_contract(frame_scene, name):
     from jaxtex.scenes import frame_force
-    from jaxtex.solve.shear_frame import travel_of_angle
+    from jaxtex.scenes.shear_frame import travel_of_angle
 
     travel = travel_of_angle(jnp.deg2rad(jnp.linspace(1.0, 50.0, 12)), 0.4)
     nominal = np.asarray(frame_force(frame_scene, travel))

@@ -11,8 +11,8 @@ import pytest
 
 from jaxtex.effects import ClampSlip, Compaction, Misalignment, apply_effects
 from jaxtex.errors import JaxtexError
-from jaxtex.scenes import shear_frame as scn
-from jaxtex.solve import shear_frame as sf
+from jaxtex.scenes import frame_scene as scn
+from jaxtex.scenes import shear_frame as sf
 from jaxtex.unitcell import shear as sl
 
 L, LF = 0.4, 0.3

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from jaxtex.errors import JaxtexError
-from jaxtex.solve import shear_frame as sf
+from jaxtex.scenes import shear_frame as sf
 from jaxtex.unitcell import shear as sl
 
 L = 0.4

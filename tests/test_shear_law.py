@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from jaxtex.fabric import preset
-from jaxtex.solve import shear_frame as sf
+from jaxtex.scenes import shear_frame as sf
 from jaxtex.unitcell import homogenize
 from jaxtex.unitcell import shear as sl
 

@@ -167,7 +167,7 @@ def fabric_from_record(name: str, record: dict[str, Any]) -> Any:
     units), built like the presets: roving slope from fabrics.toml's table unless
     ``slope_*_cN_per_tex`` is given, the calibrated unit-cell constants, optional
     ``friction`` and measured yarn widths ``yarn_width_*_mm``."""
-    from jaxtex.fabric.presets import _slope
+    from jaxtex.fabric.presets import roving_slope_cN_per_tex
     from jaxtex.fabric.spec import FabricSpec, YarnSpec, load_calibration
 
     unknown = [k for k in record if k not in RECORD_KEYS + OPTIONAL_KEYS]
@@ -181,7 +181,7 @@ def fabric_from_record(name: str, record: dict[str, Any]) -> Any:
                       unit="1/cm")
         slope_key = f"slope_{side}_cN_per_tex"
         slope = (number(f"fabric {name!r}: {slope_key}", record[slope_key])
-                 if slope_key in record else _slope(titer))
+                 if slope_key in record else roving_slope_cN_per_tex(titer))
         width_key = f"yarn_width_{side}_mm"
         width = (number(f"fabric {name!r}: {width_key}", record[width_key])
                  if width_key in record else None)

@@ -34,7 +34,7 @@ def register(sub) -> None:
 def run(args) -> int:
     import numpy as np
 
-    from jaxtex.solve import bias_extension as be
+    from jaxtex.scenes import bias_extension as be
 
     if args.plot:
         c.writable("--plot", args.plot)

@@ -52,7 +52,7 @@ def material_from_args(args):
     """(ShearLaw, SheetProperties, info dict, case or None) from the CLI options."""
     from jaxtex.io.case import read_case
     from jaxtex.io.curve import read_case_curve
-    from jaxtex.solve.shear_frame import SheetProperties
+    from jaxtex.scenes.shear_frame import SheetProperties
     from jaxtex.unitcell import shear as sl
 
     case = read_case(args.case) if getattr(args, "case", None) else None
@@ -131,7 +131,7 @@ def run(args) -> int:
     import numpy as np
 
     from jaxtex.io.curve import write_shear_csv
-    from jaxtex.solve import shear_frame as sf
+    from jaxtex.scenes import shear_frame as sf
 
     for opt in ("plot", "csv"):
         if getattr(args, opt):

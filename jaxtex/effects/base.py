@@ -51,6 +51,14 @@ class Effect(eqx.Module):
         """The scene with this effect added (pure JAX in the parameters)."""
         raise NotImplementedError
 
+    def require_scene(self, scene, scene_type: type, words: str) -> None:
+        """Raise a one-line JaxtexError unless ``scene`` is a ``scene_type``."""
+        if not isinstance(scene, scene_type):
+            from jaxtex.errors import JaxtexError
+
+            raise JaxtexError(f"effect {self.name!r} applies to a {words} "
+                              f"({scene_type.__name__}), got {type(scene).__name__}")
+
     def with_params(self, **values) -> Effect:
         """A copy with some parameters replaced (values may be traced)."""
         out = self

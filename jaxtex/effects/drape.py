@@ -60,12 +60,6 @@ def _check(effect: str, name: str, x, ok, expected: str):
     return _f64(x)
 
 
-def _require_scene(effect: Effect, scene) -> None:
-    if not isinstance(scene, DrapeScene):
-        raise JaxtexError(f"effect {effect.name!r} applies to a drape scene (DrapeScene), "
-                          f"got {type(scene).__name__}")
-
-
 def _same(value, current) -> bool:
     """Whether a concrete effect value equals the scene's (then apply is the identity)."""
     v, c = _concrete_float(value), _concrete_float(current)
@@ -91,7 +85,7 @@ class ToolFriction(Effect):
         return {"mu": 0.2}
 
     def apply(self, scene):
-        _require_scene(self, scene)
+        self.require_scene(scene, DrapeScene, "drape scene")
         if _same(self.mu, scene.process.tool_friction):
             return scene
         # with friction the path is physics: every step to the final tolerance
@@ -119,7 +113,7 @@ class Gravity(Effect):
         return {"g": 9.81}
 
     def apply(self, scene):
-        _require_scene(self, scene)
+        self.require_scene(scene, DrapeScene, "drape scene")
         if _same(self.g, scene.process.gravity_m_per_s2):
             return scene
         return eqx.tree_at(lambda s: s.process.gravity_m_per_s2, scene, self.g)
@@ -146,7 +140,7 @@ class CutRotation(Effect):
         return {"angle_deg": 0.5}
 
     def apply(self, scene):
-        _require_scene(self, scene)
+        self.require_scene(scene, DrapeScene, "drape scene")
         return eqx.tree_at(lambda s: s.process.rotation_deg, scene,
                            scene.process.rotation_deg + self.angle_deg)
 
@@ -173,7 +167,7 @@ class PlacementOffset(Effect):
         return {"dx": 1e-3, "dy": 1e-3}
 
     def apply(self, scene):
-        _require_scene(self, scene)
+        self.require_scene(scene, DrapeScene, "drape scene")
         return eqx.tree_at(lambda s: s.process.offset_m, scene,
                            scene.process.offset_m + jnp.stack([self.dx, self.dy]))
 
@@ -198,7 +192,7 @@ class Anisotropy(Effect):
         return {"ratio": 0.2}
 
     def apply(self, scene):
-        _require_scene(self, scene)
+        self.require_scene(scene, DrapeScene, "drape scene")
         r = jnp.sqrt(self.ratio)
         f = jnp.array([[r, 1.0, 1.0], [1.0, 1.0 / r, 1.0], [1.0, 1.0, 1.0]])
         return eqx.tree_at(lambda s: s.material.A, scene, scene.material.A * f[None])
@@ -225,7 +219,7 @@ class SelfContact(Effect):
         return {"thickness_m": 5e-4}
 
     def apply(self, scene):
-        _require_scene(self, scene)
+        self.require_scene(scene, DrapeScene, "drape scene")
         if _same(self.thickness_m, scene.self_contact_m):
             return scene
         return dataclasses.replace(scene, self_contact_term=True,

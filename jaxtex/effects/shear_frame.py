@@ -1,9 +1,9 @@
 """Shear-frame effects: ``misalignment``, ``compaction``, ``clamp_slip``.
 
 Each is an :class:`~jaxtex.effects.base.Effect` acting on a
-:class:`~jaxtex.scenes.shear_frame.ShearFrameScene` (the physics is documented there):
+:class:`~jaxtex.scenes.frame_scene.ShearFrameScene` (the physics is documented there):
 ``apply`` sets the scene's effect fields with :func:`equinox.tree_at`, a pure JAX function
-of the parameters, so ``jax.grad`` of :func:`~jaxtex.scenes.shear_frame.frame_force`
+of the parameters, so ``jax.grad`` of :func:`~jaxtex.scenes.frame_scene.frame_force`
 with respect to a parameter passes through it. Parameters follow the vocabulary of
 ``spec/measurement-case.md`` (angles in degrees, as the report's keys say; the scene
 stores radians).
@@ -35,7 +35,7 @@ import jax.numpy as jnp
 
 from jaxtex.effects.base import Effect
 from jaxtex.errors import JaxtexError
-from jaxtex.scenes.shear_frame import ShearFrameScene
+from jaxtex.scenes.frame_scene import ShearFrameScene
 
 
 def _f64(x):
@@ -53,12 +53,6 @@ def _value(name, effect, x):
     if v.shape != ():
         raise JaxtexError(f"{effect} {name} must be a scalar, got shape {v.shape}")
     return float(v)
-
-
-def _require_scene(effect: Effect, scene) -> None:
-    if not isinstance(scene, ShearFrameScene):
-        raise JaxtexError(f"effect {effect.name!r} applies to a shear-frame scene "
-                          f"(ShearFrameScene), got {type(scene).__name__}")
 
 
 class Misalignment(Effect):
@@ -87,7 +81,7 @@ class Misalignment(Effect):
         return {"angle_deg": _f64(2.0)}
 
     def apply(self, scene: ShearFrameScene) -> ShearFrameScene:
-        _require_scene(self, scene)
+        self.require_scene(scene, ShearFrameScene, "shear-frame scene")
         return eqx.tree_at(lambda s: s.misalignment_rad, scene, jnp.deg2rad(self.angle_deg))
 
 
@@ -123,7 +117,7 @@ class Compaction(Effect):
         return {"onset_deg": _f64(40.0), "stiffness": _f64(100.0)}
 
     def apply(self, scene: ShearFrameScene) -> ShearFrameScene:
-        _require_scene(self, scene)
+        self.require_scene(scene, ShearFrameScene, "shear-frame scene")
         return eqx.tree_at(lambda s: (s.compaction_onset_rad, s.compaction_stiffness_N_per_m),
                            scene, (jnp.deg2rad(self.onset_deg), self.stiffness))
 
@@ -154,7 +148,7 @@ class ClampSlip(Effect):
         return {"force_limit": _f64(100.0)}
 
     def apply(self, scene: ShearFrameScene) -> ShearFrameScene:
-        _require_scene(self, scene)
+        self.require_scene(scene, ShearFrameScene, "shear-frame scene")
         return eqx.tree_at(lambda s: s.clamp_force_limit_N, scene, self.force_limit)
 
 

@@ -46,7 +46,8 @@ def sample_names() -> list[str]:
     return sorted(fabrics_data()["samples"].keys())
 
 
-def _slope(titer_tex: float) -> float:
+def roving_slope_cN_per_tex(titer_tex: float) -> float:
+    """Published roving tensile slope (cN/tex) of a glass roving of this titer (tex)."""
     tab = fabrics_data()["roving_slope_cN_per_tex"]
     key = f"{titer_tex:g}"
     return float(tab.get(key, tab["default"]))
@@ -89,8 +90,8 @@ def sample_record(name: str) -> dict:
         "titer_weft_used_tex": tf,
         "density_warp_per_cm": dw,
         "density_weft_per_cm": df,
-        "slope_warp_cN_per_tex": _slope(tw_used),
-        "slope_weft_cN_per_tex": _slope(tf),
+        "slope_warp_cN_per_tex": roving_slope_cN_per_tex(tw_used),
+        "slope_weft_cN_per_tex": roving_slope_cN_per_tex(tf),
         # titer [g/km] * density [1/cm] * 100 [cm/m] / 1000 [m/km] = g/m^2
         "areal_weight_model_g_per_m2": (tw_used * dw + tf * df) * 0.1,
         "note": note,

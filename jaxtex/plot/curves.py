@@ -27,7 +27,7 @@ def _save(fig, path):
 
 def plot_shear_frame(result, path, *, fast=None):
     """Force vs travel with stage markers, amplitude, and the wrinkled specimen (z colour)
-    at the kept states. ``result``: :class:`~jaxtex.solve.shear_frame.ShearFrameResult`
+    at the kept states. ``result``: :class:`~jaxtex.scenes.shear_frame.ShearFrameResult`
     (or a FastResult, then only the curve)."""
     plt = _plt()
     states = getattr(result, "states", {}) or {}

@@ -5,7 +5,7 @@
   solve and trajectory adjoint;
 * :mod:`jaxtex.scenes.differentiable` -- :func:`drape_states`, the drape as a
   ``jax.custom_vjp`` function of the scene;
-* :mod:`jaxtex.scenes.shear_frame` -- the picture-frame scene (fast homogeneous path).
+* :mod:`jaxtex.scenes.frame_scene` -- the picture-frame scene (fast homogeneous path).
 """
 
 from jaxtex.scenes.differentiable import drape_states, last_result
@@ -20,8 +20,8 @@ from jaxtex.scenes.drape import (
     scene_x0,
     solve_drape,
 )
+from jaxtex.scenes.frame_scene import ShearFrameScene, frame_force, shear_frame_scene
 from jaxtex.scenes.process import Process
-from jaxtex.scenes.shear_frame import ShearFrameScene, frame_force, shear_frame_scene
 
 __all__ = ["DrapeOptions", "DrapeResult", "DrapeScene", "Process", "ShearFrameScene",
            "SolverConstants", "drape", "drape_scene", "drape_states", "frame_force",

@@ -28,6 +28,13 @@ def material_of(params) -> SheetMaterial:
     return params.material
 
 
+def element_angle(mat: SheetMaterial, e):
+    """Yarn (warp) angle of element ``e`` (rad): the material's scalar cut angle, or its
+    per-element field (t,) (yarn misalignment)."""
+    a = mat.cut_angle_rad
+    return a if jnp.ndim(a) == 0 else a[e]
+
+
 def membrane_data(mesh: SheetMesh) -> dict:
     return dict(eid=jnp.arange(mesh.n_tris), Dm_inv=mesh.Dm_inv, area=mesh.area)
 
@@ -44,7 +51,7 @@ def _membrane_fn(xl, d, params, load):
     """Membrane + gravity of one triangle (gravity: rho*area*g*mean z; g in d['g'])."""
     mat = material_of(params)
     e = d["eid"]
-    R = rotation(mat.cut_angle_rad)
+    R = rotation(element_angle(mat, e))
     W = membrane_element_energy(xl, d["Dm_inv"], d["area"], mat.A[e], R)
     g = d["g"] * gravity_scale(load)
     return W + mat.areal_density[e] * d["area"] * g * jnp.mean(xl[:, 2])
@@ -53,14 +60,14 @@ def _membrane_fn(xl, d, params, load):
 def _membrane_psd(xl, d, params, load):
     """Closed-form PSD membrane Hessian (9,9); gravity is linear in x."""
     mat = material_of(params)
-    R = rotation(mat.cut_angle_rad)
+    R = rotation(element_angle(mat, d["eid"]))
     return membrane_psd_hessian(xl, d["Dm_inv"], d["area"], mat.A[d["eid"]], R)
 
 
 def _bending_hessian(xl, d, params, load):
     """Exact (constant, PSD) bending Hessian (18,18) = K kron I3."""
     mat = material_of(params)
-    R = rotation(mat.cut_angle_rad)
+    R = rotation(element_angle(mat, d["eid"]))
     K = bending_element_matrix(d["G"], d["area"], mat.D[d["eid"]], R)
     return jnp.kron(K, jnp.eye(3))
 
@@ -68,7 +75,7 @@ def _bending_hessian(xl, d, params, load):
 def _bending_fn(xl, d, params, load):
     mat = material_of(params)
     e = d["eid"]
-    R = rotation(mat.cut_angle_rad)
+    R = rotation(element_angle(mat, e))
     return bending_element_energy(xl, d["G"], d["area"], mat.D[e], R)
 
 

@@ -27,12 +27,16 @@ from jaxtex.sheet.mesh import SheetMesh
 
 
 class SheetMaterial(eqx.Module):
-    """Per-element material fields (t elements); a pytree, differentiable in every field."""
+    """Per-element material fields (t elements); a pytree, differentiable in every field.
+
+    ``cut_angle_rad`` is the warp angle to the mesh x axis: a scalar, or a per-element
+    field (t,) for a yarn misalignment field (the element terms of
+    :mod:`jaxtex.sheet.energy` accept both)."""
 
     A: Float[Array, "t 3 3"]
     D: Float[Array, "t 3 3"]
     areal_density: Float[Array, " t"]
-    cut_angle_rad: Float[Array, ""]
+    cut_angle_rad: Float[Array, "*t"]
 
 
 def tensor_to_voigt(C) -> jnp.ndarray:

@@ -117,6 +117,11 @@ def _energy_grad(problem, x, params, load, c, xhat):
                               + _inertia_energy(y, c, xhat))(x)
 
 
+def energy_and_grad(problem: Problem, x, params, load=None):
+    """(E (J), dE/dx (n, 3)) of a problem at x, jit-compiled (the kernel minimize uses)."""
+    return _energy_grad(problem, jnp.asarray(x), params, load, None, None)
+
+
 def warm_up(problem: Problem, x, params, load=None, *, hessian: str = "auto") -> None:
     """Compile every kernel one Newton iteration of :func:`minimize` can call on this
     problem (energy, gradient, the element Hessians it may assemble), so that a caller

@@ -40,7 +40,7 @@ C = dW/dgamma (N/m), and the normalised shear force of a picture frame / bias-ex
 test (Harrison et al. 2004, Cao et al. 2008) is F_norm = C / cos(gamma).
 
 Hand-over to the sheet: this law is valid up to the instability of the flat sheet.
-:mod:`jaxtex.solve.shear_frame` uses it (a) directly in the homogeneous fast path, and
+:mod:`jaxtex.scenes.shear_frame` uses it (a) directly in the homogeneous fast path, and
 (b) as the in-plane shear energy of every triangle of the 3-D sheet (replacing the linear
 a1212 term of the SVK membrane), where the bending energy then decides wrinkle onset and
 the post-buckling response. Not modelled here: through-thickness compaction of touching

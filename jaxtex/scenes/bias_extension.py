@@ -147,14 +147,13 @@ def bias_extension(law: sl.ShearLaw, *, a1111, a2222, a1122=0.0, width=0.1, heig
     width/10) with the warp at +45 deg; nodes on the two short edges are clamped (the
     lower fixed, the upper moved by delta along the long axis); z is held at 0.
     """
-    import jax.numpy as jnp
 
+    from jaxtex.scenes.shear_frame import shear_law_term
     from jaxtex.sheet.energy import membrane_term
     from jaxtex.sheet.material import from_entries
     from jaxtex.sheet.mesh import rect_mesh
-    from jaxtex.solve.newton import NewtonOptions, minimize
+    from jaxtex.solve.newton import NewtonOptions, energy_and_grad, minimize
     from jaxtex.solve.problem import Problem
-    from jaxtex.solve.shear_frame import _energy_grad, shear_law_term
 
     _check(width, height)
     require_positive("a1111", a1111, "N/m")
@@ -198,7 +197,7 @@ def bias_extension(law: sl.ShearLaw, *, a1111, a2222, a1122=0.0, width=0.1, heig
         if not np.isfinite(res.energy):
             raise JaxtexError(f"bias_extension: Newton failed at delta = {dlt:.4g} m")
         x = np.asarray(res.x)
-        grad = np.asarray(_energy_grad(problem, jnp.asarray(x), params))
+        grad = np.asarray(energy_and_grad(problem, x, params)[1])
         forces.append(float(np.sum(grad[top, 1])))
         g_centre.append(_centre_angle(x, mesh, tri_c))
         prev = dlt
