@@ -44,10 +44,11 @@ def _cache_stats(path: str) -> tuple[int, int]:
 
 def _git(*args: str) -> str | None:
     try:
-        return subprocess.run(["git", *args], cwd=ROOT, capture_output=True, text=True,
-                              timeout=30).stdout.strip()
+        r = subprocess.run(["git", *args], cwd=ROOT, capture_output=True, text=True,
+                           timeout=30)
     except (OSError, subprocess.SubprocessError):
         return None
+    return r.stdout.strip() if r.returncode == 0 else None
 
 
 def run_once(label: str, cache_dir: str, out_dir: str, cli_args: list[str]) -> dict:
@@ -88,12 +89,12 @@ def main(argv=None):
     rows = []
     with tempfile.TemporaryDirectory(prefix="jaxtex-bench-compile-") as tmp:
         cache_dir = os.path.join(tmp, "cache")
-        if args.baseline:
-            rows.append(run_once("off", "off", os.path.join(tmp, "off"), cli_args))
-        for i in range(1, args.runs + 1):
-            rows.append(run_once(str(i), cache_dir, os.path.join(tmp, f"run{i}"), cli_args))
-            r = rows[-1]
-            print(f"run {r['run']}: compile {r['compile_seconds']:.2f} s, "
+        plan = [("off", "off")] if args.baseline else []
+        plan += [(str(i), cache_dir) for i in range(1, args.runs + 1)]
+        for label, cdir in plan:
+            r = run_once(label, cdir, os.path.join(tmp, f"run_{label}"), cli_args)
+            rows.append(r)
+            print(f"run {label} (cache {r['cache']}): compile {r['compile_seconds']:.2f} s, "
                   f"solve {r['solve_seconds']:.2f} s, wall {r['wall_seconds']:.2f} s",
                   flush=True)
     print(f"\n{'run':>4s} {'cache':>5s} {'compile_seconds':>16s} {'solve_seconds':>14s} "
@@ -106,12 +107,14 @@ def main(argv=None):
 
     from jaxtex import compile_cache
 
+    commit = _git("rev-parse", "HEAD")
+    dirty = None if commit is None else bool(
+        _git("status", "--porcelain", "--untracked-files=no"))
     out = dict(command="jaxtex drape " + " ".join(cli_args) + " --quiet --no-vtu",
                min_compile_time_secs=compile_cache.MIN_COMPILE_TIME_S,
                machine=platform.processor() or platform.machine(), cpus=os.cpu_count(),
                jax=jax.__version__, python=platform.python_version(),
-               git_commit=_git("rev-parse", "HEAD"),
-               git_dirty=bool(_git("status", "--porcelain", "--untracked-files=no")),
+               source=ROOT, git_commit=commit, git_dirty=dirty,
                load_average_after=os.getloadavg(), results=rows)
     os.makedirs(os.path.dirname(os.path.abspath(args.out)), exist_ok=True)
     with open(args.out, "w") as fh:

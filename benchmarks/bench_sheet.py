@@ -27,7 +27,7 @@ import jaxtex  # noqa: F401  (x64)
 from jaxtex.sheet import from_entries, sheet_problem, square_mesh
 from jaxtex.solve import NewtonOptions, minimize
 from jaxtex.solve.linsolve import backend_name
-from jaxtex.solve.newton import _energy_grad
+from jaxtex.solve.newton import energy_and_grad
 from jaxtex.solve.sparse import assemble_pair_blocks, pattern_for
 
 
@@ -62,7 +62,7 @@ def bench(n_cells: int) -> dict:
     r["node_pairs"] = pat.n_pairs
 
     def eg():
-        E, g = _energy_grad(prob, xj, mat, None, None, None)
+        E, g = energy_and_grad(prob, xj, mat)
         return jax.block_until_ready(g)
 
     first, best, _ = _time(eg, 5)

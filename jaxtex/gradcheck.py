@@ -14,14 +14,16 @@ axisymmetric drape.
 ``mold.die_fillet`` (the punch radius moves with the punch centre, so its pole still
 starts on the die-top plane).
 
-**Finite differences**: central, step h = ``rel_step`` (1e-3) x max(|value|, typical
-scale of the parameter: 10 deg for angles, 10 mm for offsets, 0.1 for the tool friction,
+**Finite differences**: central, step h = ``rel_step`` (1e-4) x max(|value|, typical
+scale of the parameter: 90 deg, the range, for angles, 10 mm for offsets, 0.1 for the tool friction,
 1 m/s^2 for gravity), every run with the solver constants of the base scene (contact
 penalty, quasi-static inertia, force tolerances) held fixed, at the tight force tolerance
 ``rtol`` (1e-9 of a_max h per node). The gradient-direction check perturbs all
 parameters at once along the adjoint gradient (in units of their scales). A check whose
 two runs end on different fold branches (different fold count or a different stability
-of the final state) is flagged ``"branch_changed": true`` and has no relative error.
+of the final state, or final states that are not a linear function of the step: the
+``nonlinearity`` |x+ + x- - 2 x0|_max / |x+ - x-|_max above 0.1, where a smooth branch
+gives O(h)) is flagged ``"branch_changed": true`` and has no relative error.
 """
 
 from __future__ import annotations
@@ -43,7 +45,7 @@ DEFAULT_WRT = ("fabric.friction", "fabric.warp.density_per_m", "fabric.warp.semi
                "process.tool_friction", "process.gravity_m_per_s2", "process.offset_m[0]",
                "process.offset_m[1]", "mold.punch_radius")
 # typical magnitudes (the FD step floor for parameters whose value is 0)
-SCALES = {"process.cut_angle_deg": 10.0, "process.rotation_deg": 10.0,
+SCALES = {"process.cut_angle_deg": 90.0, "process.rotation_deg": 90.0,
           "process.offset_m": 1e-2, "process.tool_friction": 0.1,
           "process.gravity_m_per_s2": 1.0, "process.blank_holder_pressure_Pa": 100.0}
 MOLD_FIELDS = {"punch_radius": (0, "radius"), "die_radius": (1, "radius"),
@@ -142,8 +144,8 @@ def explicit_yarn_axes(spec):
     return spec
 
 
-def gradcheck(fabric, process, mold, *, wrt=DEFAULT_WRT, rel_step: float = 1e-3,
-              rtol: float = 1e-9, log: Callable[[str], None] | None = None,
+def gradcheck(fabric, process, mold, *, wrt=DEFAULT_WRT, rel_step: float = 1e-4,
+              rtol: float = 1e-11, log: Callable[[str], None] | None = None,
               **scene_kw) -> dict:
     """Adjoint vs central-difference gradients of the fold measure (module docstring).
 
@@ -175,11 +177,11 @@ def gradcheck(fabric, process, mold, *, wrt=DEFAULT_WRT, rel_step: float = 1e-3,
         return fold_measure(x, d["mold"], area, t=1.0)
 
     def run(d):
-        """(metric value, branch signature) of one solve."""
+        """(metric value, (branch signature, final state)) of one solve."""
         v = float(metric(d))
         res = last_result()
         w = wrinkle_metrics(res.final, res.mold, t=1.0, element_m=res.scene.h_m)
-        return v, (int(w["fold_count"]), res.step_stats[-1].get("stable"))
+        return v, ((int(w["fold_count"]), res.step_stats[-1].get("stable")), res.final)
 
     say(f"gradcheck: forward + adjoint ({base.mesh.n_nodes} nodes)")
     value, grad = jax.value_and_grad(metric)(inputs)
@@ -222,11 +224,15 @@ def gradcheck(fabric, process, mold, *, wrt=DEFAULT_WRT, rel_step: float = 1e-3,
 
 def _entry(name, analytic, fp, fm, h, bp, bm, b0, *, value, step):
     fd = (fp - fm) / (2.0 * h)
-    changed = not (bp == bm == b0)
+    (sp, xp), (sm, xm), (s0, x0) = bp, bm, b0
+    spread = float(np.max(np.abs(xp - xm)))
+    nonlin = float(np.max(np.abs(xp + xm - 2.0 * x0))) / spread if spread > 0 else 0.0
+    changed = not (sp == sm == s0) or nonlin > 0.1
     denom = max(abs(analytic), abs(fd))
     rel = None if changed or denom == 0 else abs(analytic - fd) / denom
     return {"parameter": name, "value": value, "step": step, "analytic": analytic,
-            "finite_difference": fd, "relative_error": rel, "branch_changed": changed}
+            "finite_difference": fd, "relative_error": rel, "branch_changed": changed,
+            "nonlinearity": nonlin}
 
 
 def _base_point(inputs, scene_kw) -> dict:

@@ -44,7 +44,7 @@ def test_cantilever_tip_deflection_matches_elastica():
     prob = sheet_problem(mesh, g=g).with_dirichlet(fixed)
     loads = [{"gravity_scale": jnp.asarray(s)} for s in (0.25, 0.5, 0.75, 1.0)]
     traj = solve_steps(prob, x0, mat, loads)
-    assert traj.status == "ok", traj.message
+    assert traj.status == "completed", traj.message
     tip = np.isclose(X[:, 0], L / 2)
     free_len = L - h
     c = (D / (rho * g)) ** (1 / 3)  # Peirce bending length

@@ -40,7 +40,7 @@ LOADS = [{"gravity_scale": jnp.asarray(0.5)}, {"gravity_scale": jnp.asarray(1.0)
 
 def _solve_loss(prob, x0, mat, inertia=None):
     tr = solve_steps(prob, x0, mat, LOADS, options=OPTS, inertia=inertia)
-    assert tr.status == "ok"
+    assert tr.status == "completed"
     return float(_loss(jnp.asarray(tr.x_final)))
 
 
@@ -61,7 +61,7 @@ def test_adjoint_matches_central_differences(dynamic):
         inertia = (np.asarray(lumped_mass(mesh, mat)), 0.02)  # BDF1, 2 steps of 20 ms
     val, grad, traj = value_and_grad_of(_loss, prob, x0, mat, LOADS, inertia=inertia,
                                         options=OPTS)
-    assert traj.status == "ok" and len(traj.xs) == 3
+    assert traj.status == "completed" and len(traj.xs) == 3
     assert np.ptp(traj.x_final[:, 2]) > 1e-3  # it really sags
     for name, base, rel in [("a1111", ENTRIES["a1111"], 1e-4), ("d11", ENTRIES["d11"], 1e-4),
                             ("cut", 0.3, 1e-4)]:

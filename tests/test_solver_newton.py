@@ -91,7 +91,7 @@ def test_quasi_static_steps_with_prescribed_dirichlet():
     seen = []
     traj = solve_steps(prob, x0, mat, loads, callback=seen.append,
                        load0={"shortening": jnp.asarray(0.0)})
-    assert traj.status == "ok", traj.message
+    assert traj.status == "completed", traj.message
     assert all(r.converged for r in traj.results[1:])
     assert len(seen) == len(traj.xs) - 1 and len(traj.requested) == 3
     mid = np.isclose(X[:, 0], 0.0)
@@ -111,7 +111,7 @@ def test_cut_back_recovers_and_failure_keeps_states():
     loads = [{"gravity_scale": jnp.asarray(1.0)}]
     load0 = {"gravity_scale": jnp.asarray(0.0)}
     traj = solve_steps(prob, x0, mat, loads, options=NewtonOptions(max_iter=8), load0=load0)
-    assert traj.status == "ok", traj.message
+    assert traj.status == "completed", traj.message
     assert len(traj.xs) > 2 and max(i["depth"] for i in traj.info) > 0
     assert float(traj.loads[-1]["gravity_scale"]) == pytest.approx(1.0)
     full = minimize(prob, x0, mat, load=loads[0])

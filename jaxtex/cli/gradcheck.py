@@ -30,10 +30,10 @@ def register(subparsers) -> None:
     p.add_argument("--wrt", default=None,
                    help="comma-separated parameter paths (default: "
                    + ",".join(DEFAULT_WRT) + ")")
-    p.add_argument("--rtol", type=float, default=1e-9,
-                   help="force tolerance of every solve, times a_max*h (default 1e-9)")
-    p.add_argument("--step", type=float, default=1e-3,
-                   help="relative finite-difference step (default 1e-3)")
+    p.add_argument("--rtol", type=float, default=1e-11,
+                   help="force tolerance of every solve, times a_max*h (default 1e-11)")
+    p.add_argument("--step", type=float, default=1e-4,
+                   help="relative finite-difference step (default 1e-4)")
     p.add_argument("--tolerance", type=float, default=1e-3,
                    help="relative error above which a check fails (default 1e-3)")
     p.add_argument("--json", action="store_true", help="print the report as JSON")

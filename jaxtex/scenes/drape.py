@@ -400,23 +400,23 @@ def predict(x_prev, x_pp, t_new, t_prev, t_pp, mold, gap, secant: bool = True):
 
 
 @eqx.filter_jit
-def _term_energy(term, x, params, load):
-    return term.energy(x, params, load)
+def _diagnostic_kernel(problem, x, params, load, area, t):
+    """One compiled kernel for every diagnostic of a state: energies by term (J, the
+    inertia left out), normal contact forces (nb, n) and normals, signed distances."""
+    e = {term.name: term.energy(x, params, load) for term in problem.terms
+         if term.name != "inertia"}
+    mold = params["mold"]
+    lam, nrm = _lagged(x, t, mold, area, params["kappa"], params["gap"], params["delta"])
+    return e, lam, nrm, mold.sdf(x, t)
 
 
 def _diagnostics(problem, x, params, load, area, t):
     """Energies by term (J), contact force per body (N), max penetration (m)."""
-    xj = jnp.asarray(x)
-    e = {}
-    for term in problem.terms:
-        if term.name == "inertia":
-            continue
-        e[term.name] = float(_term_energy(term, xj, params, load))
-    mold = params["mold"]
-    lam, nrm = _lagged_jit(xj, t, mold, area, params["kappa"], params["gap"], params["delta"])
+    e, lam, nrm, d = _diagnostic_kernel(problem, jnp.asarray(x), params, load, area,
+                                        jnp.asarray(float(t)))
     f = -np.asarray(jnp.sum(lam[..., None] * nrm, axis=1))
-    pen = float(np.max(np.maximum(float(params["gap"]) - np.asarray(mold.sdf(xj, t)), 0.0)))
-    return e, f, pen
+    pen = float(np.max(np.maximum(float(params["gap"]) - np.asarray(d), 0.0)))
+    return {k: float(v) for k, v in e.items()}, f, pen
 
 
 # ----------------------------------------------------------------------------- result

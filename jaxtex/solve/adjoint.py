@@ -26,6 +26,7 @@ from jaxtex.errors import JaxtexError
 from jaxtex.solve.linsolve import solve_hessian
 from jaxtex.solve.newton import NewtonOptions, hessian_matrix
 from jaxtex.solve.problem import Problem
+from jaxtex.solve.results import RESULTS
 from jaxtex.solve.stepping import Trajectory, solve_steps
 
 
@@ -107,7 +108,7 @@ def value_and_grad_of(loss: Callable, problem: Problem, x0, params, loads, *,
     """
     traj = solve_steps(problem, x0, params, loads, inertia=inertia, options=options,
                        fixed_mask=fixed_mask, callback=callback)
-    if traj.status != "ok":
+    if traj.result != RESULTS.successful:
         raise JaxtexError(f"forward solve did not finish: {traj.message}")
     xf = jnp.asarray(traj.x_final)
     val, dldx = jax.value_and_grad(loss)(xf)

@@ -181,7 +181,9 @@ def assemble_pair_blocks(problem: Problem, pat: Pattern, x, params, load,
     for term, idx in zip(problem.terms, pat.term_pair_index, strict=True):
         if idx is None or (cached and term.constant_hessian):
             continue
-        blk = term_pair_blocks(term, x, params, load, idx, pat.n_slots, project)
+        # a term that is never projected has one kernel for both Hessian kinds
+        blk = term_pair_blocks(term, x, params, load, idx, pat.n_slots,
+                               project and term.project)
         if cache is not None and term.constant_hessian:
             const = add(const, blk)
         else:

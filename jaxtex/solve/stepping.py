@@ -22,6 +22,7 @@ import numpy as np
 from jaxtex.errors import JaxtexError
 from jaxtex.solve.newton import NewtonOptions, StepResult, minimize
 from jaxtex.solve.problem import Problem
+from jaxtex.solve.results import RESULTS
 
 
 @dataclass
@@ -29,7 +30,8 @@ class Trajectory:
     """Accepted states. ``xs[0]`` is x0; state j >= 1 solved at ``loads[j]`` with ``dts[j]``.
 
     ``requested[i]`` is the state index that reached the i-th requested load (the last
-    cut-back sub-step); ``status`` is 'ok', 'failed' or 'interrupted'.
+    cut-back sub-step); ``result`` a :class:`~jaxtex.solve.results.RESULTS` code and
+    ``status`` its words ('completed', 'failed: ...', 'interrupted'), as for the drape.
     """
 
     xs: list
@@ -37,7 +39,8 @@ class Trajectory:
     dts: list
     results: list
     requested: list
-    status: str = "ok"
+    result: int = RESULTS.successful
+    status: str = "completed"
     message: str = ""
     mass: Any = None
     fixed_mask: Any = None
@@ -161,7 +164,8 @@ def solve_steps(problem: Problem, x0, params, loads: Sequence, *, inertia=None,
                 else:
                     depth += 1
                     if depth > opts.max_cutbacks:
-                        traj.status = "failed"
+                        traj.result = RESULTS.load_step_failed
+                        traj.status = f"failed: {res.message}"
                         traj.message = (f"load step {k} failed after {opts.max_cutbacks} "
                                         f"cut-backs: {res.message}")
                         traj.time_s = time.perf_counter() - t_start
@@ -170,6 +174,7 @@ def solve_steps(problem: Problem, x0, params, loads: Sequence, *, inertia=None,
             traj.requested.append(len(traj.xs) - 1)
             prev_load = target
     except KeyboardInterrupt:
+        traj.result = RESULTS.interrupted
         traj.status = "interrupted"
         traj.message = f"interrupted after {len(traj.xs) - 1} accepted states"
     traj.time_s = time.perf_counter() - t_start
