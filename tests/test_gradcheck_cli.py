@@ -1,25 +1,28 @@
-"""``jaxtex gradcheck``: one JSON document on stdout, the checks it promises, errors."""
+"""``jaxtex gradcheck``: one JSON document on stdout, the checks it promises, errors.
+
+In-process (``jaxtex.cli.main``), on the README example's drape (160 mm square of
+sample A, 10 mm elements, 30 mm stroke, 2 steps), so it shares compiled kernels with
+the README test."""
 
 import json
-import subprocess
-import sys
 
 import pytest
 
-CMD = [sys.executable, "-m", "jaxtex", "gradcheck", "--sample", "A", "--mold", "punch_die",
-       "--element", "10mm", "--side", "120mm", "--stroke", "15mm", "--steps", "2"]
+from jaxtex.cli import main
+
+ARGS = ["gradcheck", "--sample", "A", "--mold", "punch_die", "--element", "10mm", "--side",
+        "160mm", "--stroke", "30mm", "--steps", "2"]
 
 
-def _run(*extra):
-    return subprocess.run(CMD + list(extra), capture_output=True, text=True, timeout=900)
-
-
-def test_gradcheck_json_document_and_checks():
-    p = _run("--wrt", "process.tool_friction,process.offset_m[0]", "--json")
-    rep = json.loads(p.stdout)  # stdout is exactly one JSON document
+def test_gradcheck_json_document_and_checks(capsys):
+    rc = main(ARGS + ["--wrt", "process.tool_friction,process.offset_m[0],fabric.friction",
+                      "--json"])
+    out, err = capsys.readouterr()
+    rep = json.loads(out)  # stdout is exactly one JSON document
     assert set(rep) >= {"metric", "checks", "seconds", "base_point", "rtol", "fd_step_rule"}
     names = [c["parameter"] for c in rep["checks"]]
-    assert names == ["process.tool_friction", "process.offset_m[0]", "direction"]
+    assert names == ["process.tool_friction", "process.offset_m[0]", "fabric.friction",
+                     "direction"]
     # the documented base point: no symmetry makes a derivative vanish
     assert rep["base_point"]["process"]["cut_angle_deg"] == 15.0
     assert rep["base_point"]["process"]["offset_m"] == pytest.approx([0.01, 0.005])
@@ -27,12 +30,13 @@ def test_gradcheck_json_document_and_checks():
         assert c["analytic"] != 0.0
         assert not c["branch_changed"]
         assert c["relative_error"] < 1e-3, c
-    assert "gradcheck:" in p.stderr  # progress on stderr
-    assert p.returncode == 0
+    assert "gradcheck:" in err  # progress on stderr
+    assert rc == 0
 
 
-def test_gradcheck_unknown_parameter_is_one_line():
-    p = _run("--wrt", "process.no_such_field", "--json")
-    assert p.returncode == 2
-    assert p.stdout == ""
-    assert p.stderr.startswith("jaxtex: error: --wrt") and p.stderr.count("\n") == 1
+def test_gradcheck_unknown_parameter_is_one_line(capsys):
+    rc = main(ARGS + ["--wrt", "process.no_such_field", "--json"])
+    out, err = capsys.readouterr()
+    assert rc == 2
+    assert out == ""
+    assert err.startswith("jaxtex: error: --wrt") and err.count("\n") == 1

@@ -7,6 +7,7 @@ import pytest
 
 from jaxtex.sheet import from_entries, rect_mesh, sheet_problem
 from jaxtex.solve import NewtonOptions, hessian_matrix, minimize, solve_steps
+from jaxtex.solve.results import RESULTS
 
 L, W, H = 0.1, 0.02, 0.005
 
@@ -119,7 +120,8 @@ def test_cut_back_recovers_and_failure_keeps_states():
     # hopeless settings: it fails, but reports and keeps what it has
     bad = NewtonOptions(max_iter=1, max_cutbacks=1)
     traj = solve_steps(prob, x0, mat, loads, options=bad, load0=load0)
-    assert traj.status == "failed" and "cut-backs" in traj.message
+    assert traj.result == RESULTS.load_step_failed and traj.status.startswith("failed")
+    assert "cut-backs" in traj.message
     assert len(traj.xs) >= 1 and np.array_equal(traj.xs[0], x0)
 
 
