@@ -82,8 +82,9 @@ from jaxtex.sheet.handover import (
 )
 from jaxtex.sheet.material import SheetMaterial, lumped_mass
 from jaxtex.sheet.mesh import SheetMesh, square_mesh
+from jaxtex.solve.loadstep import step_loads
 from jaxtex.solve.newton import NewtonOptions, StepResult, minimize, warm_up
-from jaxtex.solve.results import RESULTS
+from jaxtex.solve.results import RESULTS, message
 from jaxtex.units import parse_length
 
 # ----------------------------------------------------------------------------- the scene
@@ -692,10 +693,10 @@ def solve_drape(scene: DrapeScene, options: DrapeOptions | None = None) -> Drape
     states, loads, stats, forces, pens, lagged, step_terms = [], [], [], [], [], [], []
     requested: list[int] = []
     energies: dict[str, list] = {}
-    x_prev, v_prev, t_prev = x0.copy(), np.zeros_like(x0), 0.0
-    x_pp, t_pp = None, 0.0
-    lam_prev, nrm_prev = lam0, nrm0
-    code, status = RESULTS.successful, "completed"
+    # the last accepted state, its velocity (BDF1), the one before (secant predictor) and
+    # the data lagged from it (normal contact forces and normals for the friction term)
+    st_ = {"x": x0.copy(), "v": np.zeros_like(x0), "x_pp": None, "t_pp": 0.0,
+           "lagged": (lam0, nrm0)}
     bar = None
     if opt.progress:
         try:
@@ -705,87 +706,78 @@ def solve_drape(scene: DrapeScene, options: DrapeOptions | None = None) -> Drape
                        leave=True, dynamic_ncols=True)
         except ImportError:  # pragma: no cover
             bar = None
-    targets = [(k + 1) / n_steps for k in range(n_steps)]
+
+    def attempt(t_prev, t_try, final):
+        x_prev = st_["x"]
+        dt_k = None if dt is None else dt * (t_try - t_prev) * n_steps
+        load = make_load(t_try, t_prev, x_prev, st_["v"], *st_["lagged"], dt_k)
+        t1 = time.perf_counter()
+        xs = predict(x_prev, st_["x_pp"], t_try, t_prev, st_["t_pp"], mold, gap,
+                     secant=opt.predictor == "secant")
+        if fixed is not None:
+            xs = np.where(fixed, x0, xs)
+        if self_contact is not None and _passes_through(x_prev, xs, self_contact):
+            # the secant jump would carry the sheet through itself
+            xs = predict(x_prev, None, t_try, t_prev, st_["t_pp"], mold, gap)
+            if fixed is not None:
+                xs = np.where(fixed, x0, xs)
+        res, problem_k, n_pairs = _solve_step(
+            problem, xs, params, load, self_contact, gtol=gtol if final else gtol_path,
+            max_iter=opt.max_newton, max_step=mstep, callback=opt.newton_callback,
+            hessian=opt.hessian, escape_saddles=int(opt.escape_saddles) if final else 0)
+        ok = bool(res.converged and np.all(np.isfinite(res.x)))
+        return ok, (res, problem_k, n_pairs, load, dt_k, time.perf_counter() - t1)
+
+    def accept(t_prev, t_try, payload, cut, reached):
+        res, problem_k, n_pairs, load, dt_k, sec = payload
+        x, x_prev = res.x, st_["x"]
+        e, f, pen = _diagnostics(problem_k, x, params, load, area, t_try)
+        if opt.keep_lagged:
+            lagged.append({"t": t_try, "t_prev": t_prev, "dt": dt_k})
+        st = dict(t=float(t_try), newton_iterations=int(res.iterations),
+                  factorizations=int(res.factorizations),
+                  failed_line_searches=int(res.failed_line_searches),
+                  residual=float(res.residual_norm), cutbacks=cut, seconds=sec,
+                  converged=bool(res.converged), message=res.message,
+                  stable=res.stable, saddle_escapes=int(res.saddle_escapes),
+                  energy_J=float(res.energy))
+        if self_contact is not None:
+            st["self_contact_pairs"] = n_pairs
+            step_terms.append(problem_k.terms[len(problem.terms):])
+        states.append(x)
+        loads.append(t_try)
+        stats.append(st)
+        forces.append(f)
+        pens.append(pen)
+        for name, v in e.items():
+            energies.setdefault(name, []).append(v)
+        # the flat start is not an equilibrium: extrapolate only between solved states
+        st_.update(x_pp=x_prev if len(states) > 1 else None,
+                   t_pp=t_prev if len(states) > 1 else 0.0, x=x,
+                   v=(x - x_prev) / dt_k if dt_k else np.zeros_like(x),
+                   lagged=lagged_at(x, t_try))
+        if reached:
+            requested.append(len(states) - 1)
+            if bar is not None:
+                bar.update(1)
+        if bar is not None:
+            bar.set_postfix(stroke=f"{t_try * mold.stroke * 1e3:.1f}mm",
+                            newton=res.iterations, cut=cut, refresh=False)
+        if opt.callback is not None:
+            opt.callback(len(states) - 1, x, st)
+
     ts = time.perf_counter()
     try:
-        k_target = 0
-        while k_target < len(targets) and code == RESULTS.successful:
-            t_goal = targets[k_target]
-            dt_frac = t_goal - t_prev
-            cut = 0
-            while True:
-                t_try = t_prev + dt_frac
-                dt_k = None if dt is None else dt * dt_frac * n_steps
-                load = make_load(t_try, t_prev, x_prev, v_prev, lam_prev, nrm_prev, dt_k)
-                t1 = time.perf_counter()
-                xs = predict(x_prev, x_pp, t_try, t_prev, t_pp, mold, gap,
-                             secant=opt.predictor == "secant")
-                if fixed is not None:
-                    xs = np.where(fixed, x0, xs)
-                if self_contact is not None and _passes_through(x_prev, xs, self_contact):
-                    # the secant jump would carry the sheet through itself
-                    xs = predict(x_prev, None, t_try, t_prev, t_pp, mold, gap)
-                    if fixed is not None:
-                        xs = np.where(fixed, x0, xs)
-                final = abs(t_try - 1.0) < 1e-12
-                res, problem_k, n_pairs = _solve_step(
-                    problem, xs, params, load, self_contact, gtol=gtol if final else gtol_path,
-                    max_iter=opt.max_newton, max_step=mstep, callback=opt.newton_callback,
-                    hessian=opt.hessian,
-                    escape_saddles=int(opt.escape_saddles) if final else 0)
-                sec = time.perf_counter() - t1
-                if res.converged and np.all(np.isfinite(res.x)):
-                    break
-                cut += 1
-                if cut > opt.max_cutbacks:
-                    code = RESULTS.load_step_failed
-                    status = (f"failed: step to t={t_try:.4f} did not converge after "
-                              f"{opt.max_cutbacks} cut-backs ({res.message})")
-                    break
-                dt_frac *= 0.5
-            if code != RESULTS.successful:
-                break
-            x = res.x
-            e, f, pen = _diagnostics(problem_k, x, params, load, area, t_try)
-            if opt.keep_lagged:
-                lagged.append({"t": t_try, "t_prev": t_prev, "dt": dt_k})
-            v_new = (x - x_prev) / dt_k if dt_k else np.zeros_like(x)
-            st = dict(t=float(t_try), newton_iterations=int(res.iterations),
-                      factorizations=int(res.factorizations),
-                      failed_line_searches=int(res.failed_line_searches),
-                      residual=float(res.residual_norm), cutbacks=cut, seconds=sec,
-                      converged=bool(res.converged), message=res.message,
-                      stable=res.stable, saddle_escapes=int(res.saddle_escapes),
-                      energy_J=float(res.energy))
-            if self_contact is not None:
-                st["self_contact_pairs"] = n_pairs
-                step_terms.append(problem_k.terms[len(problem.terms):])
-            states.append(x)
-            loads.append(t_try)
-            stats.append(st)
-            forces.append(f)
-            pens.append(pen)
-            for name, v in e.items():
-                energies.setdefault(name, []).append(v)
-            lam_prev, nrm_prev = lagged_at(x, t_try)
-            # the flat start is not an equilibrium: extrapolate only between solved states
-            x_pp, t_pp = (x_prev, t_prev) if states[:-1] else (None, 0.0)
-            x_prev, v_prev, t_prev = x, v_new, t_try
-            if abs(t_try - t_goal) < 1e-12:
-                k_target += 1
-                requested.append(len(states) - 1)
-                if bar is not None:
-                    bar.update(1)
-            if bar is not None:
-                bar.set_postfix(stroke=f"{t_try * mold.stroke * 1e3:.1f}mm",
-                                newton=res.iterations, cut=cut, refresh=False)
-            if opt.callback is not None:
-                opt.callback(len(states) - 1, x, st)
-    except KeyboardInterrupt:
-        code, status = RESULTS.interrupted, "interrupted"
+        code, failed = step_loads([(k + 1) / n_steps for k in range(n_steps)], attempt,
+                                  accept, max_cutbacks=opt.max_cutbacks)
     finally:
         if bar is not None:
             bar.close()
+    status = message(code)
+    if code == RESULTS.load_step_failed:
+        res, load = failed[0], failed[3]
+        status = (f"failed: step to t={float(load['t']):.4f} did not converge after "
+                  f"{opt.max_cutbacks} cut-backs ({res.message})")
     solve_s = time.perf_counter() - ts
     k = len(states)
     nb = len(mold.bodies)
@@ -848,7 +840,7 @@ def trajectory_adjoint(result: DrapeResult, loss_fn: Callable, params=None):
     Returns (value, d loss / d params (a pytree like ``result.params``), d loss / d x0
     (n, 3): the flat start's cotangent, through the inertia and lagged terms of step 1).
     """
-    from jaxtex.solve.linsolve import solve_hessian
+    from jaxtex.solve.adjoint import implicit_trajectory_adjoint
     from jaxtex.solve.newton import hessian_matrix
 
     if not result.lagged or len(result.lagged) != len(result.states):
@@ -860,7 +852,6 @@ def trajectory_adjoint(result: DrapeResult, loss_fn: Callable, params=None):
     qs = scene.quasi_static
     K = len(result.states)
     X = [jnp.asarray(result.x0)] + [jnp.asarray(s) for s in result.states]  # X[k], k=0..K
-    states = jnp.stack(X[1:])
     c_qs = jnp.full(scene.mesh.n_nodes, scene.constants.qs_c_N_per_m) if qs else None
 
     def aux_of(k):
@@ -871,28 +862,25 @@ def trajectory_adjoint(result: DrapeResult, loss_fn: Callable, params=None):
                 "dt_prev": (float(result.lagged[k - 2]["dt"]) if (k >= 2 and not qs)
                             else None)}
 
-    value, dL = jax.value_and_grad(loss_fn, argnums=(0, 1))(states, params)
-    dL_dx, dL_dp = dL
-    w_next = [jnp.zeros_like(X[0]) for _ in range(K + 3)]  # accumulated -(dg_j/dx_k)^T lam
-    grad_p = dL_dp
-    for k in range(K, 0, -1):
+    def hessian_of(k):
         xkm2 = X[k - 2] if k >= 2 else X[0]
-        aux = aux_of(k)
-        load = _step_load_jit(X[k - 1], xkm2, params, aux)
+        load = _step_load_jit(X[k - 1], xkm2, params, aux_of(k))
         problem = result.step_problem(k - 1)
-        Hk, red = hessian_matrix(problem, X[k], params, load, project=False,
-                                 fixed_mask=problem.fixed_mask)
-        rhs = np.asarray(dL_dx[k - 1] + w_next[k]).reshape(-1)[red.free_dofs]
-        lam_k = solve_hessian(Hk, red, rhs)
-        lam_full = np.zeros(X[k].size)
-        lam_full[red.free_dofs] = lam_k
-        lam_full = jnp.asarray(lam_full.reshape(X[k].shape))
-        c1, c2, cp = _step_vjp(problem, X[k], X[k - 1], xkm2, params, aux, lam_full)
-        w_next[k - 1] = w_next[k - 1] - c1
-        if k >= 2:
-            w_next[k - 2] = w_next[k - 2] - c2
-        grad_p = jax.tree_util.tree_map(lambda a, b: a - b, grad_p, cp)
-    return float(value), grad_p, w_next[0]
+        return hessian_matrix(problem, X[k], params, load, project=False,
+                              fixed_mask=problem.fixed_mask)
+
+    def residual_vjp(k, lam):
+        xkm2 = X[k - 2] if k >= 2 else X[0]
+        c1, c2, cp = _step_vjp(result.step_problem(k - 1), X[k], X[k - 1], xkm2, params,
+                               aux_of(k), lam)
+        # step 1's x_{k-2} is the start state too, but its load does not depend on it
+        return c1, (c2 if k >= 2 else None), cp
+
+    value, (dL_dx, dL_dp) = jax.value_and_grad(loss_fn, argnums=(0, 1))(jnp.stack(X[1:]),
+                                                                         params)
+    grad_p, w0 = implicit_trajectory_adjoint(K, hessian_of, residual_vjp,
+                                             lambda k: dL_dx[k - 1], grad0=dL_dp)
+    return float(value), grad_p, jnp.zeros_like(X[0]) if w0 is None else jnp.asarray(w0)
 
 
 def scene_vjp(result: DrapeResult, states_cotangent) -> DrapeScene:

@@ -45,6 +45,44 @@ def _tree_add(a, b):
     return jax.tree_util.tree_map(lambda u, v: u + v, a, b)
 
 
+def implicit_trajectory_adjoint(n_steps: int, hessian_of: Callable, residual_vjp: Callable,
+                                dL_dx: Callable, grad0=None):
+    """The one trajectory adjoint of solved load steps (no unrolled Newton iterations).
+
+    Step k = 1..K solved g_k(x_k; x_{k-1}, x_{k-2}, params) = 0 (the gradient of the
+    potential it minimised, on its free DOFs). Backwards over k, with w_k the cotangent
+    that later steps send to x_k:
+
+        H_k lam_k = dL/dx_k + w_k            (H_k the exact Hessian of step k at x_k)
+        w_{k-1} -= (d g_k / d x_{k-1})^T lam_k,   w_{k-2} -= (d g_k / d x_{k-2})^T lam_k
+        dL/dparams -= (d g_k / d params)^T lam_k
+
+    Callbacks: ``hessian_of(k) -> (K scipy CSC, reduced pattern)``; ``residual_vjp(k, lam
+    (n, 3)) -> (c_{k-1}, c_{k-2}, c_params)`` the VJPs of lam . g_k (None where g_k does
+    not depend on it); ``dL_dx(k) -> (n, 3)`` the loss cotangent of x_k. ``grad0`` the
+    direct dL/dparams (pytree) or None. Returns (dL/dparams, w_0 = the cotangent of the
+    start state x_0)."""
+    
+    w: dict[int, np.ndarray] = {}
+    grad = grad0
+    for k in range(n_steps, 0, -1):
+        a = np.asarray(dL_dx(k), float) + w.get(k, 0.0)
+        if not np.any(a):
+            continue  # nothing flows back through this step (and so none to earlier ones)
+        Kmat, red = hessian_of(k)
+        lam = np.zeros(a.size)
+        lam[red.free_dofs] = solve_hessian(Kmat, red, a.reshape(-1)[red.free_dofs])
+        c1, c2, cp = residual_vjp(k, jnp.asarray(lam.reshape(a.shape)))
+        for j, c in ((k - 1, c1), (k - 2, c2)):
+            if c is not None and j >= 0:
+                w[j] = w.get(j, 0.0) - np.asarray(c)
+        if cp is not None:
+            neg = jax.tree_util.tree_map(lambda u: -u, cp)
+            grad = neg if grad is None else jax.tree_util.tree_map(lambda u, v: u + v, grad,
+                                                                   neg)
+    return grad, w.get(0, None)
+
+
 def trajectory_vjp(problem: Problem, trajectory: Trajectory, params, dloss_dx):
     """dL/dparams (pytree like params; None for non-array leaves).
 
@@ -70,30 +108,26 @@ def trajectory_vjp(problem: Problem, trajectory: Trajectory, params, dloss_dx):
     fm = trajectory.fixed_mask
     mass = trajectory.mass
     dts = trajectory.dts
-    grad = None
-    for k in range(K, 0, -1):
-        xk = trajectory.xs[k]
-        load = trajectory.loads[k]
-        c = None
-        if mass is not None:
-            c = np.broadcast_to((mass / dts[k] ** 2)[:, None], (n, 3))
-        Kmat, red = hessian_matrix(problem, xk, params, load, fixed_mask=fm, c=c,
-                                   project=False)
-        rhs = a[k].reshape(-1)[red.free_dofs]
-        lam = np.zeros(3 * n)
-        if np.any(rhs != 0):
-            lam[red.free_dofs] = solve_hessian(Kmat, red, rhs)
-        lam = lam.reshape(n, 3)
-        if np.any(lam != 0):
-            g = _param_vjp(problem, jnp.asarray(xk), params, load, jnp.asarray(lam))
-            g = jax.tree_util.tree_map(lambda u: -u, g)
-            grad = _tree_add(grad, g)
-            if mass is not None:
-                ck = (mass / dts[k] ** 2)[:, None]
-                r = dts[k] / dts[k - 1] if k >= 2 else 0.0
-                a[k - 1] += ck * (1.0 + r) * lam
-                if k >= 2:
-                    a[k - 2] -= ck * r * lam
+
+    def inertia(k):
+        return None if mass is None else np.broadcast_to((mass / dts[k] ** 2)[:, None],
+                                                           (n, 3))
+
+    def hessian_of(k):
+        return hessian_matrix(problem, trajectory.xs[k], params, trajectory.loads[k],
+                              fixed_mask=fm, c=inertia(k), project=False)
+
+    def residual_vjp(k, lam):
+        cp = _param_vjp(problem, jnp.asarray(trajectory.xs[k]), params, trajectory.loads[k],
+                        lam)
+        if mass is None:
+            return None, None, cp
+        # g_k = c_k (x_k - xhat_k) + ..., xhat_k = (1 + r_k) x_{k-1} - r_k x_{k-2}
+        ck = (mass / dts[k] ** 2)[:, None]
+        r = dts[k] / dts[k - 1] if k >= 2 else 0.0
+        return -ck * (1.0 + r) * lam, (ck * r * lam if k >= 2 else None), cp
+
+    grad, _ = implicit_trajectory_adjoint(K, hessian_of, residual_vjp, lambda k: a[k])
     if grad is None:
         grad = jax.tree_util.tree_map(jnp.zeros_like, eqx.filter(params, eqx.is_array))
     return grad
@@ -115,4 +149,4 @@ def value_and_grad_of(loss: Callable, problem: Problem, x0, params, loads, *,
     return float(val), trajectory_vjp(problem, traj, params, np.asarray(dldx)), traj
 
 
-__all__ = ["trajectory_vjp", "value_and_grad_of", "NewtonOptions"]
+__all__ = ["NewtonOptions", "implicit_trajectory_adjoint", "trajectory_vjp", "value_and_grad_of"]

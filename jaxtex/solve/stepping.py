@@ -10,6 +10,7 @@ KeyboardInterrupt the :class:`Trajectory` is returned with ``status`` saying why
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -20,7 +21,8 @@ import jax.numpy as jnp
 import numpy as np
 
 from jaxtex.errors import JaxtexError
-from jaxtex.solve.newton import NewtonOptions, StepResult, minimize
+from jaxtex.solve.loadstep import step_loads
+from jaxtex.solve.newton import NewtonOptions, minimize
 from jaxtex.solve.problem import Problem
 from jaxtex.solve.results import RESULTS
 
@@ -105,76 +107,74 @@ def solve_steps(problem: Problem, x0, params, loads: Sequence, *, inertia=None,
     v = np.zeros_like(x0) if v0 is None else np.array(v0, float)
     traj = Trajectory(xs=[x0], loads=[prev_load], dts=[0.0], results=[None], requested=[],
                       mass=mass, fixed_mask=fm, v0=v.copy())
-    x = x0
-    last_dx = None  # (x_k - x_{k-1}, its load-fraction length) for the predictor
-    try:
-        for k, target in enumerate(loads):
-            frac_done = 0.0  # fraction of this increment already accepted
-            start_load = prev_load
-            h = 1.0
-            depth = 0
-            while frac_done < 1.0 - 1e-12:
-                h = min(h, 1.0 - frac_done)
-                s_new = frac_done + h
-                ld = _lerp(start_load, target, s_new) if s_new < 1.0 - 1e-12 else target
-                xg = x.copy()
-                if fm is not None and problem.prescribed is not None:
-                    xp = np.asarray(problem.prescribed(ld, x))
-                    xg[fm] = xp[fm]
-                inert = None
-                dts = 0.0
-                if mass is not None:
-                    dts = dt * h
-                    xhat = x + dts * v
-                    inert = (mass / dts**2, xhat)
-                    # predictor: the free DOFs start at xhat (inertial guess)
-                    free = np.ones_like(x, bool) if fm is None else ~fm
-                    xg[free] = xhat[free]
-                res: StepResult | None = None
-                if mass is None and predictor == "extrapolate" and last_dx is not None:
-                    free = np.ones_like(x, bool) if fm is None else ~fm
-                    xe = xg.copy()
-                    xe[free] += (last_dx[0] * (h / last_dx[1]))[free]
-                    res = minimize(problem, xe, params, fixed_mask=fm, options=opts, load=ld)
-                    if not res.converged:
-                        res = None
-                if res is None:
-                    res = minimize(problem, xg, params, fixed_mask=fm, options=opts, load=ld,
-                                   inertia=inert)
-                if res.converged:
-                    if mass is not None:
-                        v = (res.x - x) / dts
-                    last_dx = (res.x - x, h)
-                    x = res.x
-                    traj.xs.append(x)
-                    traj.loads.append(ld)
-                    traj.dts.append(dts)
-                    traj.results.append(res)
-                    frac_done = s_new
-                    info = dict(step=k, state=len(traj.xs) - 1, fraction=frac_done,
-                                depth=depth, iterations=res.iterations,
-                                residual=res.residual_norm, energy=res.energy,
-                                time_s=res.time_s)
-                    traj.info.append(info)
-                    if callback is not None:
-                        callback(info)
-                    if depth > 0 and h < 1.0:
-                        h *= 2.0  # try to grow back
-                        depth = max(depth - 1, 0)
-                else:
-                    depth += 1
-                    if depth > opts.max_cutbacks:
-                        traj.result = RESULTS.load_step_failed
-                        traj.status = f"failed: {res.message}"
-                        traj.message = (f"load step {k} failed after {opts.max_cutbacks} "
-                                        f"cut-backs: {res.message}")
-                        traj.time_s = time.perf_counter() - t_start
-                        return traj
-                    h *= 0.5
+    free = np.ones_like(x0, bool) if fm is None else ~fm
+    # the load parameter tau = k + s runs through segment k (load k-1 -> load k) with s
+    st = {"x": x0, "v": v, "last_dx": None}  # last_dx: (x_k - x_{k-1}, its fraction)
+
+    def segment(tau):
+        k = min(int(math.floor(tau - 1e-12)), len(loads) - 1)
+        return k, tau - k
+
+    def load_at(tau):
+        k, s = segment(tau)
+        start = prev_load if k == 0 else loads[k - 1]
+        return loads[k] if s >= 1.0 - 1e-12 else _lerp(start, loads[k], s)
+
+    def attempt(t_prev, t_try, final):
+        h = t_try - t_prev
+        x, ld = st["x"], load_at(t_try)
+        xg = x.copy()
+        if fm is not None and problem.prescribed is not None:
+            xp = np.asarray(problem.prescribed(ld, x))
+            xg[fm] = xp[fm]
+        inert, dts = None, 0.0
+        if mass is not None:
+            dts = dt * h
+            xhat = x + dts * st["v"]
+            inert = (mass / dts**2, xhat)
+            xg[free] = xhat[free]  # predictor: the free DOFs start at xhat (inertial guess)
+        res = None
+        if mass is None and predictor == "extrapolate" and st["last_dx"] is not None:
+            dx, hl = st["last_dx"]
+            xe = xg.copy()
+            xe[free] += (dx * (h / hl))[free]
+            res = minimize(problem, xe, params, fixed_mask=fm, options=opts, load=ld)
+            if not res.converged:
+                res = None
+        if res is None:
+            res = minimize(problem, xg, params, fixed_mask=fm, options=opts, load=ld,
+                           inertia=inert)
+        return bool(res.converged), (res, ld, dts, h)
+
+    def accept(t_prev, t_try, payload, cut, reached):
+        res, ld, dts, h = payload
+        x = st["x"]
+        if mass is not None:
+            st["v"] = (res.x - x) / dts
+        st["last_dx"] = (res.x - x, h)
+        st["x"] = res.x
+        traj.xs.append(res.x)
+        traj.loads.append(ld)
+        traj.dts.append(dts)
+        traj.results.append(res)
+        k, s = segment(t_try)
+        info = dict(step=k, state=len(traj.xs) - 1, fraction=1.0 if reached else s,
+                    depth=cut, iterations=res.iterations, residual=res.residual_norm,
+                    energy=res.energy, time_s=res.time_s)
+        traj.info.append(info)
+        if callback is not None:
+            callback(info)
+        if reached:
             traj.requested.append(len(traj.xs) - 1)
-            prev_load = target
-    except KeyboardInterrupt:
-        traj.result = RESULTS.interrupted
+
+    code, failed = step_loads([float(k + 1) for k in range(len(loads))], attempt, accept,
+                              max_cutbacks=opts.max_cutbacks, regrow=2.0)
+    traj.result = code
+    if code == RESULTS.load_step_failed:
+        traj.status = f"failed: {failed[0].message}"
+        traj.message = (f"load step {len(traj.requested)} failed after {opts.max_cutbacks} "
+                        f"cut-backs: {failed[0].message}")
+    elif code == RESULTS.interrupted:
         traj.status = "interrupted"
         traj.message = f"interrupted after {len(traj.xs) - 1} accepted states"
     traj.time_s = time.perf_counter() - t_start
