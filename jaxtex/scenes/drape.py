@@ -62,6 +62,7 @@ import numpy as np
 
 from jaxtex._types import Array, Float
 from jaxtex.errors import JaxtexError
+from jaxtex.kernel_cache import kernel
 from jaxtex.mold.contact import (
     contact_normals,
     nodal_contact_energy,
@@ -386,8 +387,8 @@ def _lagged(x, t, mold, area, kappa, gap, delta):
     return lam, contact_normals(xj, t, mold)
 
 
-_lagged_jit = jax.jit(_lagged)
-_push_out = jax.jit(push_out)
+_lagged_jit = kernel(_lagged)
+_push_out = kernel(push_out)
 
 
 def predict(x_prev, x_pp, t_new, t_prev, t_pp, mold, gap, secant: bool = True):
@@ -397,10 +398,11 @@ def predict(x_prev, x_pp, t_new, t_prev, t_pp, mold, gap, secant: bool = True):
     x = np.asarray(x_prev)
     if secant and x_pp is not None and t_prev > t_pp:
         x = x + (t_new - t_prev) / (t_prev - t_pp) * (x - np.asarray(x_pp))
-    return np.asarray(_push_out(jnp.asarray(x), float(t_new), mold, float(gap)))
+    return np.asarray(_push_out(jnp.asarray(x), jnp.asarray(float(t_new)), mold,
+                                jnp.asarray(float(gap))))
 
 
-@eqx.filter_jit
+@kernel
 def _diagnostic_kernel(problem, x, params, load, area, t):
     """One compiled kernel for every diagnostic of a state: energies by term (J, the
     inertia left out), normal contact forces (nb, n) and normals, signed distances."""
@@ -678,7 +680,8 @@ def solve_drape(scene: DrapeScene, options: DrapeOptions | None = None) -> Drape
                 "xhat": jnp.asarray(xhat), "c": jnp.asarray(cc)}
 
     def lagged_at(x, t):
-        return _lagged_jit(jnp.asarray(x), t, mold, area, params["kappa"], params["gap"],
+        return _lagged_jit(jnp.asarray(x), jnp.asarray(float(t)), mold, area, params["kappa"],
+                           params["gap"],
                            params["delta"])
 
     # compile once (timed) on the start state

@@ -25,6 +25,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from jaxtex.errors import JaxtexError
+from jaxtex.kernel_cache import kernel
 from jaxtex.solve.problem import Problem, callable_problem
 from jaxtex.solve.sparse import assemble_pair_blocks, pattern_for
 
@@ -106,12 +107,12 @@ def _inertia_energy(x, c, xhat):
     return 0.5 * jnp.sum(c * d * d)
 
 
-@eqx.filter_jit
+@kernel
 def _energy(problem, x, params, load, c, xhat):
     return problem.energy(x, params, load) + _inertia_energy(x, c, xhat)
 
 
-@eqx.filter_jit
+@kernel
 def _energy_grad(problem, x, params, load, c, xhat):
     return jax.value_and_grad(lambda y: problem.energy(y, params, load)
                               + _inertia_energy(y, c, xhat))(x)

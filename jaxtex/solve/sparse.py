@@ -11,12 +11,12 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
 import scipy.sparse as sp
 
+from jaxtex.kernel_cache import kernel
 from jaxtex.solve.problem import ElementTerm, Problem
 
 
@@ -143,7 +143,7 @@ def _project_psd(H):
     return jnp.einsum("...ij,...j,...kj->...ik", V, jnp.abs(w), V)
 
 
-@eqx.filter_jit
+@kernel
 def term_pair_blocks(term: ElementTerm, x, params, load, pair_index, n_pairs: int,
                      project: bool):
     """Element Hessians of ``term`` at x summed into (n_pairs, 9) node-pair blocks.

@@ -1,0 +1,146 @@
+"""Traced solver kernels kept between processes (``jax.export``), so that a second run of
+the same drape skips JAX's tracing and lowering as well as XLA's compilation.
+
+JAX's persistent compilation cache (:mod:`jaxtex.compile_cache`) stores compiled
+executables but still traces and lowers every jitted function in every process: on the
+seed drape that is ~5 s of a 6 s start. :func:`kernel` wraps a hot, pure solver kernel
+(``equinox.filter_jit`` semantics: array leaves are traced, everything else is static)
+so that its traced and lowered form (a serialised :class:`jax.export.Exported`) is written
+next to the compilation cache, keyed by
+
+* the kernel's qualified name and a hash of jaxtex's own source files (any code change
+  invalidates every entry), the versions of jax, jaxlib and equinox;
+* the static part of the arguments, walked field by field (functions by their qualified
+  names, modules by their fields, other values by type and repr);
+* the shapes and dtypes of the array leaves.
+
+A call with traced arguments (under ``jax.grad``/``vmap``/``jit``), or with the cache off
+(``JAXTEX_CACHE_DIR=off``), is the plain ``equinox.filter_jit`` call.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import hashlib
+import os
+import re
+import types
+
+import equinox as eqx
+import jax
+import numpy as np
+
+_SOURCE_HASH: str | None = None
+_LOADED: dict[str, object] = {}
+_ADDR = re.compile(r" at 0x[0-9a-fA-F]+")
+
+
+def _source_hash() -> str:
+    """sha256 over jaxtex's .py files and the versions of what traces them."""
+    global _SOURCE_HASH
+    if _SOURCE_HASH is None:
+        import jaxlib
+
+        h = hashlib.sha256(f"{jax.__version__}|{jaxlib.__version__}|{eqx.__version__}".encode())
+        root = os.path.dirname(os.path.abspath(__file__))
+        for dirpath, dirnames, filenames in sorted(os.walk(root)):
+            dirnames.sort()
+            for name in sorted(filenames):
+                if name.endswith(".py"):
+                    with open(os.path.join(dirpath, name), "rb") as fh:
+                        h.update(name.encode() + fh.read())
+        _SOURCE_HASH = h.hexdigest()
+    return _SOURCE_HASH
+
+
+def _describe(obj, out: list) -> None:
+    """Append a stable description of ``obj`` (arrays by shape and dtype) to ``out``."""
+    if isinstance(obj, (jax.Array, np.ndarray)):
+        out.append(f"A{tuple(obj.shape)}{np.dtype(obj.dtype).str}")
+    elif isinstance(obj, (types.FunctionType, types.BuiltinFunctionType)):
+        out.append(f"F{obj.__module__}.{obj.__qualname__}")
+    elif isinstance(obj, functools.partial):
+        out.append("P(")
+        _describe(obj.func, out)
+        _describe(obj.args, out)
+        _describe(sorted(obj.keywords.items()), out)
+        out.append(")")
+    elif isinstance(obj, (list, tuple)):
+        out.append(f"{type(obj).__name__}[")
+        for v in obj:
+            _describe(v, out)
+        out.append("]")
+    elif isinstance(obj, dict):
+        out.append("dict{")
+        for k in sorted(obj, key=repr):
+            out.append(repr(k))
+            _describe(obj[k], out)
+        out.append("}")
+    elif dataclasses.is_dataclass(obj) and not isinstance(obj, type):
+        out.append(f"D{type(obj).__module__}.{type(obj).__qualname__}(")
+        for f in dataclasses.fields(obj):
+            out.append(f.name + "=")
+            _describe(getattr(obj, f.name), out)
+        out.append(")")
+    elif obj is None or isinstance(obj, (bool, int, float, complex, str)):
+        out.append(f"{type(obj).__name__}:{obj!r}")
+    else:
+        out.append(f"O{type(obj).__module__}.{type(obj).__qualname__}:"
+                   + _ADDR.sub("", repr(obj)))
+
+
+def _dir() -> str | None:
+    from jaxtex import compile_cache
+
+    return None if compile_cache.cache_dir is None else os.path.join(compile_cache.cache_dir,
+                                                                     "kernels")
+
+
+def kernel(fn):
+    """``equinox.filter_jit(fn)`` whose trace is exported to disk (module docstring)."""
+    jitted = eqx.filter_jit(fn)
+    name = f"{fn.__module__}.{fn.__qualname__}"
+
+    @functools.wraps(fn)
+    def call(*args, **kwargs):
+        folder = _dir()
+        dyn, static = eqx.partition((args, kwargs), eqx.is_array)
+        leaves, treedef = jax.tree_util.tree_flatten(dyn)
+        if folder is None or any(isinstance(v, jax.core.Tracer) for v in leaves):
+            return jitted(*args, **kwargs)
+        desc: list = [name, _source_hash()]
+        _describe((args, kwargs), desc)
+        key = hashlib.sha256("\x00".join(desc).encode()).hexdigest()
+        f = _LOADED.get(key)
+        if f is None:
+            path = os.path.join(folder, key + ".jaxexport")
+
+            def flat(*xs):
+                a, k = eqx.combine(jax.tree_util.tree_unflatten(treedef, list(xs)), static)
+                return fn(*a, **k)
+
+            exp = None
+            if os.path.exists(path):
+                try:
+                    with open(path, "rb") as fh:
+                        exp = jax.export.deserialize(bytearray(fh.read()))
+                except Exception:  # noqa: BLE001 - a damaged entry is rebuilt
+                    exp = None
+            if exp is None:
+                specs = [jax.ShapeDtypeStruct(np.shape(v), v.dtype) for v in leaves]
+                exp = jax.export.export(jax.jit(flat))(*specs)
+                try:
+                    os.makedirs(folder, mode=0o700, exist_ok=True)
+                    tmp = f"{path}.{os.getpid()}.tmp"
+                    with open(tmp, "wb") as fh:
+                        fh.write(exp.serialize())
+                    os.replace(tmp, path)
+                except (OSError, ImportError):
+                    pass  # read-only cache or no flatbuffers: this process only
+            f = jax.jit(exp.call)
+            _LOADED[key] = f
+        return f(*leaves)
+
+    call.plain = jitted
+    return call

@@ -1,0 +1,72 @@
+"""Traced kernels kept between processes (jaxtex.kernel_cache): same results, right keys."""
+
+import os
+import subprocess
+import sys
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from jaxtex import kernel_cache
+
+SCRIPT = """
+import sys, numpy as np, jax.numpy as jnp
+import jaxtex
+from jaxtex.kernel_cache import kernel
+from jaxtex.solve.newton import energy_and_grad
+from jaxtex.sheet.energy import sheet_problem
+from jaxtex.sheet.handover import stiffness_from_entries, uniform_material
+from jaxtex.sheet.mesh import square_mesh
+mesh = square_mesh(0.04, 0.01)
+st = stiffness_from_entries(8559.0, 6000.0, 311.2, 14.2, 2e-4, 1.5e-4, 0.08)
+mat = uniform_material(mesh.n_tris, st.A, st.D, 0.08, 0.3)
+x = mesh.reference_positions() + 1e-3 * jnp.sin(40.0 * mesh.reference_positions())
+E, g = energy_and_grad(sheet_problem(mesh), x, mat)
+np.save(sys.argv[1], np.concatenate([[float(E)], np.asarray(g).ravel()]))
+"""
+
+
+def _run(cache, out):
+    env = dict(os.environ, JAXTEX_CACHE_DIR=str(cache))
+    subprocess.run([sys.executable, "-c", SCRIPT, str(out)], check=True, env=env,
+                   timeout=300)
+    return np.load(str(out) + ".npy")
+
+
+def test_second_process_loads_the_exported_kernel_with_identical_results(tmp_path):
+    a = _run(tmp_path / "c", tmp_path / "a")
+    files = sorted(os.listdir(tmp_path / "c" / "kernels"))
+    assert files and all(f.endswith(".jaxexport") for f in files)
+    b = _run(tmp_path / "c", tmp_path / "b")
+    assert sorted(os.listdir(tmp_path / "c" / "kernels")) == files  # nothing new traced
+    np.testing.assert_array_equal(a, b)
+    off = _run("off", tmp_path / "o")  # the plain jit path gives the same numbers
+    np.testing.assert_allclose(off, a, rtol=1e-14, atol=1e-300)
+
+
+def _key(*args):
+    out: list = []
+    kernel_cache._describe(args, out)
+    return "|".join(out)
+
+
+def test_keys_name_functions_by_module_and_arrays_by_shape():
+    def f(x):
+        return x
+
+    g = type(f)(f.__code__, {"__name__": "other_module"}, "f")
+    assert _key(f) != _key(g)  # same qualname, other module
+    assert _key(np.zeros(3)) != _key(np.zeros(4))
+    assert _key(np.zeros(3)) == _key(np.ones(3))  # values are traced, not keyed
+    assert _key(1.0) != _key(2.0)  # static scalars are keyed
+
+
+def test_traced_calls_bypass_the_export():
+    def f(x):
+        return jnp.sin(x)
+
+    k = kernel_cache.kernel(f)
+    g = jax.grad(lambda x: k(x))(0.3)  # under grad: the plain filter_jit path
+    assert float(g) == pytest.approx(np.cos(0.3), rel=1e-15)
