@@ -10,8 +10,11 @@ next to the compilation cache, keyed by
 
 * the kernel's qualified name and a hash of jaxtex's own source files (any code change
   invalidates every entry), the versions of jax, jaxlib and equinox;
-* the static part of the arguments, walked field by field (functions by their qualified
-  names, modules by their fields, other values by type and repr);
+* the arguments, walked field by field: arrays by shape and dtype, jaxtex's own
+  module-level functions by their qualified names, modules and containers by their
+  fields, scalars and strings by value. A closure, a lambda, a function defined outside
+  jaxtex or an object of any other kind makes the call uncacheable (the plain jit path):
+  the key could not tell two of them apart;
 * the shapes and dtypes of the array leaves.
 
 A call with traced arguments (under ``jax.grad``/``vmap``/``jit``), or with the cache off
@@ -24,7 +27,6 @@ import dataclasses
 import functools
 import hashlib
 import os
-import re
 import types
 
 import equinox as eqx
@@ -33,7 +35,6 @@ import numpy as np
 
 _SOURCE_HASH: str | None = None
 _LOADED: dict[str, object] = {}
-_ADDR = re.compile(r" at 0x[0-9a-fA-F]+")
 
 
 def _source_hash() -> str:
@@ -54,18 +55,23 @@ def _source_hash() -> str:
     return _SOURCE_HASH
 
 
+class _Uncacheable(Exception):
+    """A static argument whose behaviour the key cannot capture (a closure, a lambda, a
+    function outside jaxtex, an object of unknown kind): use the plain jit path."""
+
+
 def _describe(obj, out: list) -> None:
-    """Append a stable description of ``obj`` (arrays by shape and dtype) to ``out``."""
+    """Append a stable description of ``obj`` (arrays by shape and dtype) to ``out``;
+    raise :class:`_Uncacheable` for what it cannot describe safely."""
     if isinstance(obj, (jax.Array, np.ndarray)):
         out.append(f"A{tuple(obj.shape)}{np.dtype(obj.dtype).str}")
-    elif isinstance(obj, (types.FunctionType, types.BuiltinFunctionType)):
+    elif isinstance(obj, types.FunctionType):
+        # only jaxtex's own module-level functions: their code is in the source hash;
+        # a closure or a user function could change behind the same name
+        if (obj.__closure__ or "<" in obj.__qualname__
+                or not (obj.__module__ or "").startswith("jaxtex.")):
+            raise _Uncacheable(obj)
         out.append(f"F{obj.__module__}.{obj.__qualname__}")
-    elif isinstance(obj, functools.partial):
-        out.append("P(")
-        _describe(obj.func, out)
-        _describe(obj.args, out)
-        _describe(sorted(obj.keywords.items()), out)
-        out.append(")")
     elif isinstance(obj, (list, tuple)):
         out.append(f"{type(obj).__name__}[")
         for v in obj:
@@ -86,8 +92,7 @@ def _describe(obj, out: list) -> None:
     elif obj is None or isinstance(obj, (bool, int, float, complex, str)):
         out.append(f"{type(obj).__name__}:{obj!r}")
     else:
-        out.append(f"O{type(obj).__module__}.{type(obj).__qualname__}:"
-                   + _ADDR.sub("", repr(obj)))
+        raise _Uncacheable(obj)
 
 
 def _dir() -> str | None:
@@ -110,7 +115,10 @@ def kernel(fn):
         if folder is None or any(isinstance(v, jax.core.Tracer) for v in leaves):
             return jitted(*args, **kwargs)
         desc: list = [name, _source_hash()]
-        _describe((args, kwargs), desc)
+        try:
+            _describe((args, kwargs), desc)
+        except _Uncacheable:
+            return jitted(*args, **kwargs)
         key = hashlib.sha256("\x00".join(desc).encode()).hexdigest()
         f = _LOADED.get(key)
         if f is None:

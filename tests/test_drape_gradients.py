@@ -129,7 +129,8 @@ def test_fabric_spec_gradient_through_the_unit_cell():
 
 def test_default_tolerance_gradient_error():
     # what a user gets at the default force tolerance (rtol 1e-4 of a_max h per node):
-    # measured here 3e-3 relative on d/d tool_friction (README); asserted below 2e-2
+    # measured 1.8e-3 relative on d/d tool_friction against the rtol 1e-9 gradient
+    # (README); asserted below 1e-2
     base = drape_scene(BAL, PROC, MOLD, **KW)
 
     def f(mu):
@@ -146,7 +147,7 @@ def test_default_tolerance_gradient_error():
     ref = float(jax.grad(f_tight)(PROC.tool_friction))
     err = abs(g - ref) / abs(ref)
     print(f"default-tolerance gradient error d/d tool_friction: {err:.2e}")
-    assert err < 2e-2
+    assert err < 1e-2
 
 
 def test_vmap_and_jit_compose(base):

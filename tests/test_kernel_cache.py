@@ -53,14 +53,42 @@ def _key(*args):
 
 
 def test_keys_name_functions_by_module_and_arrays_by_shape():
-    def f(x):
-        return x
+    from jaxtex.scenes.drape import _contact_fn as drape_contact
+    from jaxtex.sheet.energy import material_of
 
-    g = type(f)(f.__code__, {"__name__": "other_module"}, "f")
-    assert _key(f) != _key(g)  # same qualname, other module
+    assert _key(drape_contact) != _key(material_of)
+    assert "jaxtex.scenes.drape._contact_fn" in _key(drape_contact)
     assert _key(np.zeros(3)) != _key(np.zeros(4))
     assert _key(np.zeros(3)) == _key(np.ones(3))  # values are traced, not keyed
     assert _key(1.0) != _key(2.0)  # static scalars are keyed
+
+
+@pytest.mark.parametrize("fn", [lambda x: x, np.sin, object()])
+def test_closures_lambdas_and_foreign_callables_are_not_cached(fn):
+    # a closure constant or a user function could change behind the same name: such
+    # calls take the plain jit path (two forces in a lambda must not share a kernel)
+    with pytest.raises(kernel_cache._Uncacheable):
+        _key(fn)
+    force = 0.5
+
+    def closure(x):
+        return force * x
+
+    with pytest.raises(kernel_cache._Uncacheable):
+        _key(closure)
+
+
+def test_same_named_lambdas_with_other_constants_give_other_results(tmp_path, monkeypatch):
+    from jaxtex import compile_cache
+
+    monkeypatch.setattr(compile_cache, "cache_dir", str(tmp_path))
+
+    def apply(f, x):
+        return f(x)
+
+    k = kernel_cache.kernel(apply)
+    outs = [float(k(lambda x, c=c: c * x, jnp.asarray(2.0))) for c in (1.0, 3.0)]
+    assert outs == [2.0, 6.0]
 
 
 def test_traced_calls_bypass_the_export():

@@ -152,8 +152,10 @@ def bias_extension(law: sl.ShearLaw, *, a1111, a2222, a1122=0.0, width=0.1, heig
     from jaxtex.sheet.energy import membrane_term
     from jaxtex.sheet.material import from_entries
     from jaxtex.sheet.mesh import rect_mesh
+    from jaxtex.solve.loadstep import step_loads
     from jaxtex.solve.newton import NewtonOptions, energy_and_grad, minimize
     from jaxtex.solve.problem import Problem
+    from jaxtex.solve.results import RESULTS
 
     _check(width, height)
     require_positive("a1111", a1111, "N/m")
@@ -185,25 +187,37 @@ def bias_extension(law: sl.ShearLaw, *, a1111, a2222, a1122=0.0, width=0.1, heig
     centre = int(np.argmin(np.sum(X**2, axis=1)))
     tri_c = np.where(np.any(np.asarray(mesh.tris) == centre, axis=1))[0]
     g_centre = [0.0]
-    prev = 0.0
-    for k in range(1, len(deltas)):
+    st = {"x": x, "prev": 0.0, "k": 1}
+
+    def attempt(t_prev, t_try, final):
+        k, x = st["k"], st["x"].copy()
         dlt = deltas[k]
         # predictor: stretch the previous state affinely along the pull axis
-        x[:, 1] = (x[:, 1] + height / 2) * (height + dlt) / (height + prev) - height / 2
+        x[:, 1] = (x[:, 1] + height / 2) * (height + dlt) / (height + st["prev"]) - height / 2
         x[top, :2] = X[top]
         x[top, 1] += dlt
         x[bot, :2] = X[bot]
         res = minimize(problem, x, params, fixed_mask=fixed, options=opts)
-        if not np.isfinite(res.energy):
-            raise JaxtexError(f"bias_extension: Newton failed at delta = {dlt:.4g} m")
+        return bool(np.isfinite(res.energy)), res
+
+    def accept(t_prev, t_try, res, cut, reached):
+        k = st["k"]
         x = np.asarray(res.x)
         grad = np.asarray(energy_and_grad(problem, x, params)[1])
         forces.append(float(np.sum(grad[top, 1])))
         g_centre.append(_centre_angle(x, mesh, tri_c))
-        prev = dlt
+        st.update(x=x, prev=deltas[k], k=k + 1)
         if verbose:
-            print(f"  step {k}: delta={dlt * 1e3:.2f} mm F={forces[-1]:.4g} N "
+            print(f"  step {k}: delta={deltas[k] * 1e3:.2f} mm F={forces[-1]:.4g} N "
                   f"its={res.iterations}")
+
+    # fixed elongation steps (no cut-back): the one load stepper of solve/loadstep.py
+    code, _ = step_loads(list(deltas[1:]), attempt, accept, max_cutbacks=0)
+    if code == RESULTS.interrupted:
+        raise KeyboardInterrupt
+    if code != RESULTS.successful:
+        raise JaxtexError(f"bias_extension: Newton failed at delta = {deltas[st['k']]:.4g} m")
+    x = st["x"]
     forces = np.asarray(forces)
     gg, fsh = normalised_shear_force(deltas, forces, width, height)
     return BiasResult(deltas, gg, forces, fsh, width, height, np.asarray(g_centre),

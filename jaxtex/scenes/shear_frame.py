@@ -251,7 +251,9 @@ def shear_frame(law: sl.ShearLaw, props: SheetProperties, *, frame_side=DEFAULT_
     ``keep_states``: step indices whose node positions are returned. Newton converges to
     ``newton_rtol`` of the step's initial residual (or 1e-9 N).
     """
+    from jaxtex.solve.loadstep import step_loads
     from jaxtex.solve.newton import NewtonOptions, minimize
+    from jaxtex.solve.results import RESULTS
 
     L = float(frame_side)
     if not (0.0 < float(gamma_max_deg) < 80.0):
@@ -282,12 +284,15 @@ def shear_frame(law: sl.ShearLaw, props: SheetProperties, *, frame_side=DEFAULT_
     eig_check = eig_check and out_of_plane
     if eig_check:
         eigs.append(flat_min_eig(0.0))
-    Fprev = np.eye(2)
-    for k in range(1, len(gammas)):
+    st = {"x": x, "Fprev": np.eye(2), "k": 1, "its": 0}
+
+    def attempt(t_prev, t_try, final):
+        k = st["k"]
         g = gammas[k]
         Fk = _frame_F(g)
         # predictor: map the in-plane state homogeneously to the new frame position
-        xy = x[:, :2] @ np.linalg.solve(Fprev, np.eye(2)).T @ Fk.T
+        x = st["x"]
+        xy = x[:, :2] @ np.linalg.solve(st["Fprev"], np.eye(2)).T @ Fk.T
         x = np.concatenate([xy, x[:, 2:]], axis=1)
         x[bnd, :2] = X[bnd] @ Fk.T
         x[bnd, 2] = 0.0
@@ -308,18 +313,20 @@ def shear_frame(law: sl.ShearLaw, props: SheetProperties, *, frame_side=DEFAULT_
         # state); once wrinkled, full Newton directly with the projected pass as rescue
         first = opts_descend if not wrinkled else opts
         res = minimize(problem, x, params, fixed_mask=fixed, options=first)
-        its += res.iterations
+        st["its"] += res.iterations
         if not res.converged and first is opts:
             res = minimize(problem, res.x, params, fixed_mask=fixed, options=opts_descend)
-            its += res.iterations
+            st["its"] += res.iterations
         if not res.converged:
             res = minimize(problem, res.x, params, fixed_mask=fixed, options=opts)
-            its += res.iterations
-        if not res.converged and not np.isfinite(res.energy):
-            raise JaxtexError(f"shear_frame: Newton failed at gamma = {math.degrees(g):.1f} deg"
-                              f" ({res.message})")
+            st["its"] += res.iterations
+        return bool(res.converged or np.isfinite(res.energy)), (res, Fk)
+
+    def accept(t_prev, t_try, payload, cut, reached):
+        res, Fk = payload
+        k, g = st["k"], gammas[st["k"]]
         x = np.asarray(res.x)
-        Fprev = Fk
+        st.update(x=x, Fprev=Fk, k=k + 1)
         # reaction forces: the gradient at the clamped nodes dotted with the boundary
         # velocity dx_b/dd = (dF/dgamma X) dgamma/dd
         grad = np.asarray(_energy_grad(problem, jnp.asarray(x), params))
@@ -332,6 +339,16 @@ def shear_frame(law: sl.ShearLaw, props: SheetProperties, *, frame_side=DEFAULT_
         if verbose:
             print(f"  step {k}: gamma={math.degrees(g):5.1f} deg F={forces[-1]:.4g} N "
                   f"amp={amps[-1]:.3e} m its={res.iterations}")
+
+    # fixed shear steps with branch switching (no cut-back): solve/loadstep.py's stepper
+    code, failed = step_loads(list(gammas[1:]), attempt, accept, max_cutbacks=0)
+    if code == RESULTS.interrupted:
+        raise KeyboardInterrupt
+    if code != RESULTS.successful:
+        raise JaxtexError(f"shear_frame: Newton failed at gamma = "
+                          f"{math.degrees(gammas[st['k']]):.1f} deg"
+                          + (f" ({failed[0].message})" if failed else ""))
+    x, its = st["x"], st["its"]
     states.setdefault(len(gammas) - 1, x.copy())
     d = np.asarray(travel_of_angle(jnp.asarray(gammas), L))
     forces = np.asarray(forces)
