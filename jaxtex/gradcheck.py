@@ -73,7 +73,7 @@ def _getter(name: str, inputs: dict) -> Callable:
         if len(inputs["mold"].bodies) <= body or not hasattr(inputs["mold"].bodies[body], field):
             raise JaxtexError(f"--wrt: the {inputs['mold'].name} mould has no {dotted[0]}")
         return lambda d: getattr(d["mold"].bodies[body], field)
-    if root == "fabric" and not hasattr(inputs["fabric"], "warp"):
+    if root == "fabric" and inputs["fabric"] is None:
         raise JaxtexError(f"--wrt {name}: fabric.* parameters need a FabricSpec (--sample), "
                           "not stiffness entries")
 
@@ -156,23 +156,30 @@ def gradcheck(fabric, process, mold, *, wrt=DEFAULT_WRT, rel_step: float = 1e-4,
     """
     from jaxtex.metrics.wrinkles import fold_measure, wrinkle_metrics
     from jaxtex.scenes import drape_scene, drape_states, last_result
+    from jaxtex.scenes.differentiable import one_line_errors
     from jaxtex.scenes.drape import node_areas
 
     t0 = time.perf_counter()
     say = log or (lambda s: print(s, file=sys.stderr, flush=True))
+    fixed_fabric = None
     if hasattr(fabric, "warp"):
         fabric = explicit_yarn_axes(fabric)
+    else:
+        # stiffness entries (a case): not differentiated here, held as a constant
+        from jaxtex.sheet.handover import resolve_stiffness
+
+        fixed_fabric, fabric = resolve_stiffness(fabric)[0], None
     inputs = {"fabric": fabric, "process": process, "mold": mold}
     wrt = list(wrt)
     for name in wrt:
         _getter(name, inputs)
-    base = drape_scene(fabric, process, mold, rtol=rtol, **scene_kw)
+    base = drape_scene(fabric or fixed_fabric, process, mold, rtol=rtol, **scene_kw)
     area = node_areas(base.mesh)
     consts = base.constants
 
     def metric(d):
-        s = drape_scene(d["fabric"], d["process"], d["mold"], rtol=rtol, constants=consts,
-                        **scene_kw)
+        s = drape_scene(d["fabric"] if fixed_fabric is None else fixed_fabric, d["process"],
+                        d["mold"], rtol=rtol, constants=consts, **scene_kw)
         x = drape_states(s)[-1]
         return fold_measure(x, d["mold"], area, t=1.0)
 
@@ -184,7 +191,13 @@ def gradcheck(fabric, process, mold, *, wrt=DEFAULT_WRT, rel_step: float = 1e-4,
         return v, ((int(w["fold_count"]), res.step_stats[-1].get("stable")), res.final)
 
     say(f"gradcheck: forward + adjoint ({base.mesh.n_nodes} nodes)")
-    value, grad = jax.value_and_grad(metric)(inputs)
+    with one_line_errors():
+        value, grad = jax.value_and_grad(metric)(inputs)
+        return _fd_checks(inputs, wrt, value, grad, run, rel_step, say, t0, scene_kw, rtol)
+
+
+def _fd_checks(inputs, wrt, value, grad, run, rel_step, say, t0, scene_kw, rtol):
+    """The central differences along each parameter and along the gradient."""
     branch0 = run(inputs)[1]
     checks = []
     for name in wrt:

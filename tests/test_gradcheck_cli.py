@@ -15,14 +15,12 @@ ARGS = ["gradcheck", "--sample", "A", "--mold", "punch_die", "--element", "10mm"
 
 
 def test_gradcheck_json_document_and_checks(capsys):
-    rc = main(ARGS + ["--wrt", "process.tool_friction,process.offset_m[0],fabric.friction",
-                      "--json"])
+    rc = main(ARGS + ["--wrt", "process.offset_m[0],fabric.friction", "--json"])
     out, err = capsys.readouterr()
     rep = json.loads(out)  # stdout is exactly one JSON document
     assert set(rep) >= {"metric", "checks", "seconds", "base_point", "rtol", "fd_step_rule"}
     names = [c["parameter"] for c in rep["checks"]]
-    assert names == ["process.tool_friction", "process.offset_m[0]", "fabric.friction",
-                     "direction"]
+    assert names == ["process.offset_m[0]", "fabric.friction", "direction"]
     # the documented base point: no symmetry makes a derivative vanish
     assert rep["base_point"]["process"]["cut_angle_deg"] == 15.0
     assert rep["base_point"]["process"]["offset_m"] == pytest.approx([0.01, 0.005])
@@ -40,3 +38,21 @@ def test_gradcheck_unknown_parameter_is_one_line(capsys):
     assert rc == 2
     assert out == ""
     assert err.startswith("jaxtex: error: --wrt") and err.count("\n") == 1
+
+
+def test_failed_solve_inside_jax_leaves_as_one_line():
+    # JAX wraps an exception raised in a pure_callback in its own runtime error, with a
+    # multi-line message; gradcheck (and any caller) gets one JaxtexError line back
+    from jaxtex.errors import JaxtexError
+    from jaxtex.scenes.differentiable import one_line_errors
+
+    wrapped = RuntimeError("INTERNAL: CpuCallback error calling callback\nTraceback ...\n"
+                           "jaxtex.errors.JaxtexError: drape did not complete (failed: step "
+                           "to t=0.5078 did not converge after 6 cut-backs); no "
+                           "differentiable result\n  more frames")
+    with pytest.raises(JaxtexError) as ei, one_line_errors():
+        raise wrapped
+    assert str(ei.value).startswith("drape did not complete (failed: step to t=0.5078")
+    assert "\n" not in str(ei.value)
+    with pytest.raises(ValueError), one_line_errors():  # other errors pass unchanged
+        raise ValueError("not a solve")

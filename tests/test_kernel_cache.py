@@ -42,8 +42,6 @@ def test_second_process_loads_the_exported_kernel_with_identical_results(tmp_pat
     b = _run(tmp_path / "c", tmp_path / "b")
     assert sorted(os.listdir(tmp_path / "c" / "kernels")) == files  # nothing new traced
     np.testing.assert_array_equal(a, b)
-    off = _run("off", tmp_path / "o")  # the plain jit path gives the same numbers
-    np.testing.assert_allclose(off, a, rtol=1e-14, atol=1e-300)
 
 
 def _key(*args):

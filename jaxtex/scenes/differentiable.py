@@ -65,8 +65,25 @@ def _solve(static: _Static, leaves) -> DrapeResult:
     scene = _rebuild(static, leaves)
     res = solve_drape(scene, static.options)
     if not res.completed:
-        raise JaxtexError(f"drape did not complete ({res.status}); no differentiable result")
+        raise JaxtexError(f"{_FAILED} ({res.status}); no differentiable result")
     return res
+
+
+_FAILED = "drape did not complete"
+
+
+class one_line_errors:
+    """Context manager: a failed solve inside :func:`drape_states` (which JAX may wrap in
+    its own runtime error) leaves as one :class:`JaxtexError` line."""
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, typ, exc, tb):
+        if exc is None or isinstance(exc, JaxtexError) or _FAILED not in str(exc):
+            return False
+        line = next(ln for ln in str(exc).splitlines() if _FAILED in ln)
+        raise JaxtexError(line[line.index(_FAILED):]) from None
 
 
 def last_result() -> DrapeResult | None:
