@@ -15,11 +15,16 @@ axisymmetric drape.
 starts on the die-top plane).
 
 **Finite differences**: central, step h = ``rel_step`` (1e-4) x max(|value|, typical
-scale of the parameter: 90 deg, the range, for angles, 10 mm for offsets, 0.1 for the tool friction,
-1 m/s^2 for gravity), every run with the solver constants of the base scene (contact
+scale of the parameter: 90 deg, the range, for angles, 10 mm for offsets, 0.1 for the
+tool friction, 1 m/s^2 for gravity), every run with the solver constants of the base scene (contact
 penalty, quasi-static inertia, force tolerances) held fixed, at the tight force tolerance
-``rtol`` (1e-9 of a_max h per node). The gradient-direction check perturbs all
-parameters at once along the adjoint gradient (in units of their scales). A check whose
+``rtol`` (1e-11 of a_max h per node; the soft in-plane modes of the quasi-static inertia
+turn a looser tolerance into FD noise). Measured on the command's example (sample A,
+250 mm, 10 mm elements, 50 mm stroke): steps of 1e-3 x value crossed contact and
+stick-slip transitions of single nodes (the punch radius' difference was 300x its
+derivative); steps of 1e-4 at rtol 1e-9 were noise-limited for the small derivatives.
+The gradient-direction check perturbs all parameters at once along the adjoint gradient
+(in units of their scales). A check whose
 two runs end on different fold branches (different fold count or a different stability
 of the final state, or final states that are not a linear function of the step: the
 ``nonlinearity`` |x+ + x- - 2 x0|_max / |x+ - x-|_max above 0.1, where a smooth branch
@@ -173,7 +178,8 @@ def gradcheck(fabric, process, mold, *, wrt=DEFAULT_WRT, rel_step: float = 1e-4,
     wrt = list(wrt)
     for name in wrt:
         _getter(name, inputs)
-    base = drape_scene(fabric or fixed_fabric, process, mold, rtol=rtol, **scene_kw)
+    base = drape_scene(fixed_fabric if fabric is None else fabric, process, mold, rtol=rtol,
+                       **scene_kw)
     area = node_areas(base.mesh)
     consts = base.constants
 
@@ -183,22 +189,26 @@ def gradcheck(fabric, process, mold, *, wrt=DEFAULT_WRT, rel_step: float = 1e-4,
         x = drape_states(s)[-1]
         return fold_measure(x, d["mold"], area, t=1.0)
 
-    def run(d):
-        """(metric value, (branch signature, final state)) of one solve."""
-        v = float(metric(d))
+    def branch():
+        """(branch signature, final state) of the latest solve."""
         res = last_result()
         w = wrinkle_metrics(res.final, res.mold, t=1.0, element_m=res.scene.h_m)
-        return v, ((int(w["fold_count"]), res.step_stats[-1].get("stable")), res.final)
+        return (int(w["fold_count"]), res.step_stats[-1].get("stable")), res.final
+
+    def run(d):
+        """(metric value, (branch signature, final state)) of one solve."""
+        return float(metric(d)), branch()
 
     say(f"gradcheck: forward + adjoint ({base.mesh.n_nodes} nodes)")
     with one_line_errors():
         value, grad = jax.value_and_grad(metric)(inputs)
-        return _fd_checks(inputs, wrt, value, grad, run, rel_step, say, t0, scene_kw, rtol)
+        # the backward pass reuses the forward solve: its branch is the base point's
+        return _fd_checks(inputs, wrt, value, grad, run, branch(), rel_step, say, t0,
+                          scene_kw, rtol)
 
 
-def _fd_checks(inputs, wrt, value, grad, run, rel_step, say, t0, scene_kw, rtol):
+def _fd_checks(inputs, wrt, value, grad, run, branch0, rel_step, say, t0, scene_kw, rtol):
     """The central differences along each parameter and along the gradient."""
-    branch0 = run(inputs)[1]
     checks = []
     for name in wrt:
         v = _value(name, inputs)

@@ -159,4 +159,4 @@ def test_process_is_held_by_tree_at(scene):
     e = DRAPE_EFFECTS["placement_offset"](1e-3, 0.0).apply(scene)
     assert jax.tree_util.tree_structure(e) == jax.tree_util.tree_structure(scene)
     assert float(e.process.offset_m[0]) == pytest.approx(0.005)
-    eqx.tree_equal(e.mesh, scene.mesh)
+    assert eqx.tree_equal(e.mesh, scene.mesh)

@@ -76,6 +76,7 @@ from jaxtex.mold.sdf import from_name as mold_from_name
 from jaxtex.scenes.process import Process, process_dict, rotation_2d, validate_process
 from jaxtex.sheet.handover import (
     Stiffness,
+    check_definite,
     is_fabric_spec,
     resolve_stiffness,
     sheet_fields,
@@ -256,9 +257,8 @@ def drape_scene(
     if isinstance(fabric, (str, dict)) or not (is_fabric_spec(fabric)
                                                 or isinstance(fabric, Stiffness)):
         fabric, _ = resolve_stiffness(fabric)
-    if is_fabric_spec(fabric) and _concrete(fabric.friction):
-        resolve_stiffness(fabric)  # host-side validation (positive definite A, D)
     A, D, rho = sheet_fields(fabric)
+    check_definite(A, D)
     source = fabric.source if isinstance(fabric, Stiffness) else "homogenised FabricSpec"
 
     mesh = square_mesh(side_m, element_m, mesh_pattern)
@@ -936,10 +936,11 @@ def drape(fabric_or_stiffness, mold: Mold | str = "punch_die", *, cut_angle_deg=
                       offset_m=offset_m, gravity_m_per_s2=g, tool_friction=tool_friction,
                       blank_holder_pressure_Pa=float(mold.blank_holder_pressure),
                       stroke_m=mold.stroke if stroke_m is None else stroke_m)
+    scene = drape_scene(fabric_or_stiffness, process, mold, **kw)
     if mosaic is not None:
-        base = drape_scene(fabric_or_stiffness, process, mold, **kw)
-        kw["material"] = mosaic_material(base.material, base.mesh, mosaic)
-    return solve_drape(drape_scene(fabric_or_stiffness, process, mold, **kw), options)
+        scene = eqx.tree_at(lambda s: s.material, scene,
+                            mosaic_material(scene.material, scene.mesh, mosaic))
+    return solve_drape(scene, options)
 
 
 MOSAIC_KEYS = ("n_tiles", "tile_fraction", "stiff_factor", "soft_factor")

@@ -113,6 +113,16 @@ def sheet_fields(fabric) -> tuple[Float[Array, "3 3"], Float[Array, "3 3"], Floa
     return 0.5 * (A + A.T), 0.5 * (D + D.T), fabric_areal_density(fabric)
 
 
+def check_definite(A, D) -> None:
+    """Raise a one-line JaxtexError unless the (concrete) Voigt A and D are positive
+    definite; traced values pass unchecked."""
+    if isinstance(A, jax.core.Tracer) or isinstance(D, jax.core.Tracer):
+        return
+    if np.linalg.eigvalsh(np.asarray(A)).min() <= 0 or np.linalg.eigvalsh(
+            np.asarray(D)).min() <= 0:
+        raise JaxtexError("the homogenised A or D of this fabric is not positive definite")
+
+
 def uniform_material(n_tris: int, A, D, areal_density, yarn_angle_rad=0.0) -> SheetMaterial:
     """:class:`SheetMaterial` with the same A (3,3), D (3,3), density on ``n_tris``
     elements; ``yarn_angle_rad`` the warp angle to the specimen edges (scalar or (t,))."""
@@ -159,8 +169,7 @@ def resolve_stiffness(fabric_or_stiffness) -> tuple[Stiffness, Any]:
         return dataclasses.replace(st, source=f"preset {x}"), spec
     if is_fabric_spec(x):
         A, D, rho = (np.asarray(v) for v in sheet_fields(x))
-        if np.linalg.eigvalsh(A).min() <= 0 or np.linalg.eigvalsh(D).min() <= 0:
-            raise JaxtexError("the homogenised A or D of this fabric is not positive definite")
+        check_definite(A, D)
         return Stiffness(A=A, D=D, areal_density=float(rho),
                          source="homogenised FabricSpec"), x
     raise JaxtexError(f"fabric_or_stiffness must be a FabricSpec, a preset name, a Stiffness "
