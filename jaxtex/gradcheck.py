@@ -23,6 +23,15 @@ turn a looser tolerance into FD noise). Measured on the command's example (sampl
 250 mm, 10 mm elements, 50 mm stroke): steps of 1e-3 x value crossed contact and
 stick-slip transitions of single nodes (the punch radius' difference was 300x its
 derivative); steps of 1e-4 at rtol 1e-9 were noise-limited for the small derivatives.
+Even at rtol 1e-11 (and 1e-13) the metric of a solve carries a round-off jitter of
+~1.5e-12 m (4e-10 of its value, the conditioning of contact penalty against the
+quasi-static inertia), which a two-point difference of a small derivative divides by
+2 h: the offset y derivative of the example (5.6e-4, 2 % of the x one, with a
+curvature that forbids a larger step) came out 1.6-1.8e-3 off. A check whose two-point
+error exceeds ``refine_above`` therefore gets four more runs (+-2h, +-3h) and reports
+the slope of the least-squares quadratic through the seven values (the two-point value
+kept as ``finite_difference_two_point``, the fit's residual as ``metric_jitter`` and
+the slope's ``fd_standard_error``); on the example 3.1e-4.
 The gradient-direction check perturbs all parameters at once along the adjoint gradient
 (in units of their scales). A check whose
 two runs end on different fold branches (different fold count or a different stability
@@ -150,14 +159,17 @@ def explicit_yarn_axes(spec):
 
 
 def gradcheck(fabric, process, mold, *, wrt=DEFAULT_WRT, rel_step: float = 1e-4,
-              rtol: float = 1e-11, log: Callable[[str], None] | None = None,
-              **scene_kw) -> dict:
+              rtol: float = 1e-11, refine_above: float | None = 1e-3,
+              log: Callable[[str], None] | None = None, **scene_kw) -> dict:
     """Adjoint vs central-difference gradients of the fold measure (module docstring).
 
     ``fabric`` a FabricSpec (or stiffness entries: then no ``fabric.*``), ``process`` a
     :class:`~jaxtex.scenes.process.Process`, ``mold`` a Mold; ``scene_kw`` the other
     :func:`~jaxtex.scenes.drape.drape_scene` keywords. Returns the JSON-ready report
     ``{"metric", "base_point", "rtol", "fd_step_rule", "checks": [...], "seconds"}``.
+    ``refine_above``: a check whose two-point difference disagrees by more than this
+    (relative) gets four more runs and the least-squares slope (module docstring); None:
+    never.
     """
     from jaxtex.metrics.wrinkles import fold_measure, wrinkle_metrics
     from jaxtex.scenes import drape_scene, drape_states, last_result
@@ -204,10 +216,11 @@ def gradcheck(fabric, process, mold, *, wrt=DEFAULT_WRT, rel_step: float = 1e-4,
         value, grad = jax.value_and_grad(metric)(inputs)
         # the backward pass reuses the forward solve: its branch is the base point's
         return _fd_checks(inputs, wrt, value, grad, run, branch(), rel_step, say, t0,
-                          scene_kw, rtol)
+                          scene_kw, rtol, refine_above)
 
 
-def _fd_checks(inputs, wrt, value, grad, run, branch0, rel_step, say, t0, scene_kw, rtol):
+def _fd_checks(inputs, wrt, value, grad, run, branch0, rel_step, say, t0, scene_kw, rtol,
+               refine_above):
     """The central differences along each parameter and along the gradient."""
     checks = []
     for name in wrt:
@@ -216,7 +229,14 @@ def _fd_checks(inputs, wrt, value, grad, run, branch0, rel_step, say, t0, scene_
         analytic = _directional(grad, inputs, name)
         say(f"gradcheck: {name} = {v:.6g}, step {h:.3g}")
         (fp, bp), (fm, bm) = run(_shift(inputs, name, h)), run(_shift(inputs, name, -h))
-        checks.append(_entry(name, analytic, fp, fm, h, bp, bm, branch0, value=v, step=h))
+        entry = _entry(name, analytic, fp, fm, h, bp, bm, branch0, value=v, step=h)
+        if (refine_above is not None and entry["relative_error"] is not None
+                and entry["relative_error"] > refine_above):
+            say(f"gradcheck: {name}: two-point error {entry['relative_error']:.2e}; "
+                "least-squares slope over +-h, +-2h, +-3h")
+            more = {k: run(_shift(inputs, name, k * h)) for k in (-3, -2, 2, 3)}
+            entry = _refine(entry, value, {-1: (fm, bm), 1: (fp, bp), **more}, branch0)
+        checks.append(entry)
     # along the gradient itself, in the parameters' own scales
     sc = np.array([_scale(c["parameter"], c["value"]) for c in checks])
     ga = np.array([c["analytic"] for c in checks]) * sc
@@ -241,7 +261,10 @@ def _fd_checks(inputs, wrt, value, grad, run, branch0, rel_step, say, t0, scene_
             "rtol": rtol,
             "fd_step_rule": f"central difference, h = {rel_step:g} * max(|value|, "
                             "typical scale); direction: h = "
-                            f"{rel_step:g} along the unit gradient in scaled units",
+                            f"{rel_step:g} along the unit gradient in scaled units"
+                            + ("" if refine_above is None else
+                               f"; a check above {refine_above:g}: least-squares slope of "
+                               "a quadratic through f(k h), k = -3..3"),
             "checks": checks, "seconds": time.perf_counter() - t0}
 
 
@@ -256,6 +279,31 @@ def _entry(name, analytic, fp, fm, h, bp, bm, b0, *, value, step):
     return {"parameter": name, "value": value, "step": step, "analytic": analytic,
             "finite_difference": fd, "relative_error": rel, "branch_changed": changed,
             "nonlinearity": nonlin}
+
+
+def _refine(entry, f0, runs, b0):
+    """``entry`` with the slope of the least-squares quadratic through f(k h), k = -3..3
+    (``runs`` {k: (f, (branch, x))} for k != 0, ``f0`` at k = 0): the solver's round-off
+    jitter of the metric averages down by sqrt(28 / 2) against the two-point difference,
+    and the fit's residual gives the slope's standard error."""
+    h = entry["step"]
+    ks = np.array(sorted(runs) + [0])
+    fs = np.array([runs[k][0] for k in sorted(runs)] + [f0])
+    coef = np.polyfit(ks * h, fs, 2)
+    resid = fs - np.polyval(coef, ks * h)
+    dof = len(ks) - 3
+    sigma = float(np.sqrt(np.sum(resid**2) / dof))
+    slope = float(coef[1])
+    same = all(runs[k][1][0] == b0[0] for k in runs)
+    denom = max(abs(entry["analytic"]), abs(slope))
+    out = dict(entry, finite_difference_two_point=entry["finite_difference"],
+               finite_difference=slope, points=int(len(ks)),
+               metric_jitter=sigma, fd_standard_error=sigma / (h * float(np.sqrt(np.sum(ks**2)))))
+    if not same:
+        out.update(branch_changed=True, relative_error=None)
+    elif not entry["branch_changed"]:
+        out["relative_error"] = abs(entry["analytic"] - slope) / denom if denom else None
+    return out
 
 
 def _base_point(inputs, scene_kw) -> dict:

@@ -56,3 +56,31 @@ def test_failed_solve_inside_jax_leaves_as_one_line():
     assert "\n" not in str(ei.value)
     with pytest.raises(ValueError), one_line_errors():  # other errors pass unchanged
         raise ValueError("not a solve")
+
+
+def test_refined_slope_averages_jitter_down_and_reports_its_error():
+    # a quadratic with a known slope plus round-off-like jitter: the seven-point
+    # least-squares slope is within a few standard errors, the two-point one is kept
+    import numpy as np
+
+    from jaxtex.gradcheck import _entry, _refine
+
+    rng = np.random.default_rng(3)
+    h, slope, curv, sigma = 1e-6, 5.6e-4, 5.7, 1.5e-12
+    f = {k: 4.1e-3 + slope * k * h + 0.5 * curv * (k * h) ** 2 + sigma * rng.normal()
+         for k in range(-3, 4)}
+    b = (0, True)
+    runs = {k: (f[k], (b, None)) for k in f if k != 0}
+    entry = _entry("p", slope, f[1], f[-1], h, (b, np.ones(2)), (b, -np.ones(2)),
+                   (b, np.zeros(2)), value=0.0, step=h)
+    out = _refine(entry, f[0], runs, (b, None))
+    assert out["finite_difference_two_point"] == entry["finite_difference"]
+    assert out["points"] == 7
+    # standard error of the slope: sigma / (h sqrt(28)) = 2.8e-7
+    assert out["fd_standard_error"] == pytest.approx(sigma / (h * np.sqrt(28)), rel=1.0)
+    assert abs(out["finite_difference"] - slope) < 4 * sigma / (h * np.sqrt(28))
+    assert out["relative_error"] == pytest.approx(
+        abs(out["finite_difference"] - slope) / max(slope, abs(out["finite_difference"])))
+    # a run on another branch voids the check
+    runs[3] = (f[3], ((1, True), None))
+    assert _refine(entry, f[0], runs, (b, None))["relative_error"] is None

@@ -21,6 +21,7 @@ _SUBCOMMANDS = [
     "bias_extension",
     "calibrate",
     "validate",
+    "gap",
     "demo",
 ]
 

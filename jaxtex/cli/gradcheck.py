@@ -36,6 +36,9 @@ def register(subparsers) -> None:
                    help="relative finite-difference step (default 1e-4)")
     p.add_argument("--tolerance", type=float, default=1e-3,
                    help="relative error above which a check fails (default 1e-3)")
+    p.add_argument("--no-refine", action="store_true",
+                   help="report two-point differences only (no least-squares refit of a "
+                        "check above --tolerance)")
     p.add_argument("--json", action="store_true", help="print the report as JSON")
     p.set_defaults(func=run)
 
@@ -60,7 +63,8 @@ def run(args) -> int:
     log = (lambda s: print(s, file=sys.stderr, flush=True)) if not args.quiet else (
         lambda s: None)
     rep = gradcheck(fabric, d["process"], d["mold"], wrt=wrt, rel_step=args.step,
-                    rtol=args.rtol, log=log, **d["scene_kw"])
+                    rtol=args.rtol, refine_above=None if args.no_refine else args.tolerance,
+                    log=log, **d["scene_kw"])
     bad = [c for c in rep["checks"] if c["relative_error"] is not None
            and c["relative_error"] > args.tolerance]
     if args.json:

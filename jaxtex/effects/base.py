@@ -25,7 +25,28 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 import equinox as eqx
+import jax
 import jax.numpy as jnp
+import numpy as np
+
+
+def concrete_scalar(effect: str, name: str, x) -> float | None:
+    """``x`` as a host float for validation, or None if it is traced (under jit or grad).
+
+    Python and numpy numbers never become tracers (an effect built inside a jitted
+    function with a constant parameter is still validated); anything that is not a real
+    scalar is a one-line JaxtexError naming the effect and parameter."""
+    if isinstance(x, jax.core.Tracer):
+        return None
+    from jaxtex.errors import JaxtexError
+
+    try:
+        v = np.asarray(x, dtype=float)
+    except (TypeError, ValueError):
+        raise JaxtexError(f"{effect} {name} must be a number, got {x!r}") from None
+    if v.shape != ():
+        raise JaxtexError(f"{effect} {name} must be a scalar, got shape {v.shape}")
+    return float(v)
 
 
 class Effect(eqx.Module):

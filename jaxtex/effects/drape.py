@@ -40,7 +40,7 @@ import equinox as eqx
 import jax
 import jax.numpy as jnp
 
-from jaxtex.effects.base import Effect
+from jaxtex.effects.base import Effect, concrete_scalar
 from jaxtex.errors import JaxtexError
 from jaxtex.scenes.drape import DrapeScene
 
@@ -50,7 +50,7 @@ def _f64(x):
 
 
 def _concrete_float(x):
-    return None if isinstance(x, jax.core.Tracer) else float(jnp.asarray(x))
+    return concrete_scalar("effect", "parameter", x)
 
 
 def _check(effect: str, name: str, x, ok, expected: str):

@@ -33,7 +33,7 @@ import equinox as eqx
 import jax
 import jax.numpy as jnp
 
-from jaxtex.effects.base import Effect
+from jaxtex.effects.base import Effect, concrete_scalar
 from jaxtex.errors import JaxtexError
 from jaxtex.scenes.frame_scene import ShearFrameScene
 
@@ -43,16 +43,7 @@ def _f64(x):
 
 
 def _value(name, effect, x):
-    """``x`` as a host float for validation, or None if traced."""
-    if isinstance(x, jax.core.Tracer):
-        return None
-    try:
-        v = jnp.asarray(x, float)
-    except (TypeError, ValueError):
-        raise JaxtexError(f"{effect} {name} must be a number, got {x!r}") from None
-    if v.shape != ():
-        raise JaxtexError(f"{effect} {name} must be a scalar, got shape {v.shape}")
-    return float(v)
+    return concrete_scalar(effect, name, x)
 
 
 class Misalignment(Effect):

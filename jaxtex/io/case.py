@@ -30,6 +30,10 @@ and per test:
   frame); ``[measurement] curve`` (a shear.csv, relative to the case folder); ``[mold]``
   rejected. The curve itself is read by :func:`jaxtex.io.curve.read_case_curve`.
 
+Optional for both tests: ``[process]`` ``gravity`` (m/s^2, >= 0) and ``tool_friction``
+(Coulomb coefficient, >= 0), the nominal process the case states; an absent key or
+table means 0 (the preprint's model).
+
 Unknown keys are rejected (they are most often typos of a required key), including the
 other test's ``[measurement]`` key.
 """
@@ -91,6 +95,14 @@ class FrameSpec:
 
 
 @dataclasses.dataclass(frozen=True)
+class ProcessSpec:
+    """The optional [process] table: the nominal process of the test (absent = 0)."""
+
+    gravity: float = 0.0
+    tool_friction: float = 0.0
+
+
+@dataclasses.dataclass(frozen=True)
 class MeasurementCase:
     """A parsed ``case.toml``; file paths are resolved against the case folder."""
 
@@ -104,13 +116,15 @@ class MeasurementCase:
     frame: FrameSpec | None = None
     scan: str | None = None
     curve: str | None = None
+    process: ProcessSpec = dataclasses.field(default_factory=lambda: ProcessSpec())
 
     @property
     def folder(self) -> str:
         return os.path.dirname(os.path.abspath(self.path))
 
 
-_TOP = {"name", "test", "fabric", "specimen", "mold", "frame", "measurement"}
+_TOP = {"name", "test", "fabric", "specimen", "mold", "frame", "measurement", "process"}
+_PROCESS = {"gravity": "m/s^2", "tool_friction": "(Coulomb coefficient)"}
 _FABRIC = {"a1111": "N/m", "a2222": "N/m", "a1212": "N/m", "a1122": "N/m",
            "bending": "N*m", "areal_density": "kg/m^2"}
 _SPECIMEN = {"side": "m", "cut_angle_deg": "deg"}
@@ -265,6 +279,13 @@ def read_case(path, *, check_files: bool = False) -> MeasurementCase:
     side = c.number(spec, "specimen", "side", "m")
     cut = c.number(spec, "specimen", "cut_angle_deg", "deg", positive=False)
 
+    process = ProcessSpec()
+    if "process" in data:
+        pr = c.table(data, "process")
+        c.unknown(pr, "process", set(_PROCESS))
+        process = ProcessSpec(*(c.number(pr, "process", k, u, allow_zero=True)
+                                if k in pr else 0.0 for k, u in _PROCESS.items()))
+
     meas = c.table(data, "measurement")
     mold = frame = scan = curve = None
     folder = os.path.dirname(os.path.abspath(path))
@@ -304,4 +325,5 @@ def read_case(path, *, check_files: bool = False) -> MeasurementCase:
         if check_files and not os.path.isfile(curve):
             raise c.err("[measurement] curve", f"file {curve} does not exist")
     return MeasurementCase(path=path, name=name, test=test, fabric=fabric, side=side,
-                           cut_angle_deg=cut, mold=mold, frame=frame, scan=scan, curve=curve)
+                           cut_angle_deg=cut, mold=mold, frame=frame, scan=scan, curve=curve,
+                           process=process)

@@ -1,0 +1,70 @@
+"""``jaxtex gap``: the sim-to-real gap diagnosis of a measurement case.
+
+    jaxtex gap CASE [--holdout OTHER_CASE]... --out report.json
+    jaxtex gap-selftest [--n N] [--test shear_frame] --out DIR
+
+CASE and OTHER_CASE are case folders (or their case.toml) in the format of
+``docs/measurement-case.md``. The report (report.json) names where the gap lies (band),
+every effect tried (fitted parameters, one-sigma uncertainty, shrink, evidence,
+identifiable), the diagnosis (or "none"), and the gap on each holdout case before and
+after the diagnosed effect; nominal.csv, best.csv and report.png are written beside it.
+A malformed case or curve: one line naming the file and what is wrong, exit 2, nothing
+written. Shear-frame cases only in this build (the drape half is not built yet).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser("gap", help="sim-to-real gap diagnosis of a measurement case",
+                              description=__doc__,
+                              formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("case", metavar="CASE", help="case folder or its case.toml")
+    p.add_argument("--holdout", action="append", default=[], metavar="OTHER_CASE",
+                   help="another case to apply the fitted effect to, unchanged (repeatable)")
+    p.add_argument("--out", required=True, metavar="report.json", help="report file")
+    p.add_argument("--no-plot", action="store_true", help="no report.png")
+    p.add_argument("--quiet", action="store_true", help="no progress on stderr")
+    p.set_defaults(func=run)
+
+    s = subparsers.add_parser("gap-selftest", help="the diagnosis on cases with a hidden "
+                              "effect (confusion matrix, shrink, holdout)",
+                              description=__doc__,
+                              formatter_class=argparse.RawDescriptionHelpFormatter)
+    s.add_argument("--n", type=int, default=60, help="number of cases (default 60)")
+    s.add_argument("--test", choices=["shear_frame"], default="shear_frame",
+                   help="which test (shear_frame; drape not built yet)")
+    s.add_argument("--seed", type=int, default=0, help="generator seed (default 0)")
+    s.add_argument("--out", required=True, metavar="DIR", help="output folder")
+    s.add_argument("--quiet", action="store_true", help="no progress on stderr")
+    s.set_defaults(func=run_selftest)
+
+
+def _log(args):
+    return (lambda s: None) if args.quiet else (lambda s: print(s, file=sys.stderr,
+                                                               flush=True))
+
+
+def run(args) -> int:
+    from jaxtex.gap.case import run_gap
+
+    rep = run_gap(args.case, args.out, holdout=args.holdout, plot=not args.no_plot,
+                  log=_log(args))
+    print(f"{rep['case']}: gap {rep['gap_nominal']:.4g} (spread {rep['spread']:.3g}); "
+          f"diagnosis {rep['diagnosis']}")
+    return 0
+
+
+def run_selftest(args) -> int:
+    from jaxtex.errors import JaxtexError
+    from jaxtex.gap.selftest import selftest
+
+    if args.n < 1:
+        raise JaxtexError(f"--n must be >= 1, got {args.n}")
+    summary = selftest(args.out, n=args.n, seed=args.seed, log=_log(args))
+    print(f"self-test: {summary['n_cases']} cases; top-1 {summary['top1_identifiable']}, "
+          f"controls none {summary['controls_none']}; {args.out}/selftest.json")
+    return 0
