@@ -14,18 +14,24 @@ discretisation.
 fabric side 0.75-1.0 of it; fabric a1111 = a2222 in 4-20 kN/m, a1212 in 80-600 N/m,
 a1122 1e-3 a1111, either a built-in preset's unit-cell law (A-G, with its locking) or
 none (linear law); test to 45-62 deg. Hidden effect, one per case, drawn evenly among
-none (the controls), ``misalignment`` (|angle| 1.5-6 deg, random sign), ``compaction``
-(onset 25-50 deg, stiffness log-uniform 50-3000 N/m per rad^2) and ``clamp_slip`` (limit
-0.35-0.9 of the nominal curve's maximum). Artefacts: load-cell noise (normal, 0.3-2 % of
-the maximum force), 150-500 samples unevenly spaced in travel (a random density
-profile). Each case has a sibling (the same fabric, frame and hidden effect; its own
-imperfection, noise and sampling) used as its ``--holdout``.
+none (the controls), ``misalignment`` (|angle| 0.3-6 deg, random sign: careful clamping
+leaves well under 1 deg, a sloppy one several), ``compaction`` (onset 25-55 deg,
+stiffness log-uniform 5-3000 N/m per rad^2, from negligible to several times a1212) and
+``clamp_slip`` (limit 0.35-1.05 of the nominal curve's maximum: above 1 it never
+slips). The low ends are meant to be inside the spread (not identifiable).
+Artefacts: load-cell noise (normal, 0.3-2 % of the maximum force), 150-500 samples
+unevenly spaced in travel (a random density profile). Each case has a sibling (the
+same fabric, frame and hidden effect; its own imperfection, noise and sampling) used
+as its ``--holdout``.
 
 **Identifiable** (known to the generator): the planted effect moves the noise-free curve
-by more than the nominal spread, d^2 = Delta^T C^-1 Delta above the 99 % chi-square
-quantile, with C of :func:`jaxtex.gap.shear.covariance` for the case's noise level and
-sampling (the definition the diagnosis uses for its candidates). For a planted effect
-that is not identifiable the right answer is ``"none"``.
+beyond the nominal spread by enough to be named
+(:func:`jaxtex.gap.shear.planted_identifiable`: d^2 of the shift between the specimen as
+tested, with its own yarn-angle error, and the same specimen without the effect, for
+the case's noise level and sampling, and the Occam factor at the planted parameters):
+the rule the diagnosis applies to its candidates. (A planted 1.5 deg misalignment on a
+specimen whose own error is -0.8 deg leaves a 0.7 deg specimen: not identifiable.) For
+a planted effect that is not identifiable the right answer is ``"none"``.
 
 **Scores** (``DIR/selftest.json``): the confusion matrix (rows: planted effect, split
 identifiable / not; columns: diagnosis), top-1 and top-2 accuracy over identifiable
@@ -117,16 +123,16 @@ def draw_case(rng: np.random.Generator, effect: str) -> dict:
             "preset": (str(rng.choice(PRESETS)) if rng.uniform() < 0.5 else None),
             "gamma_max_deg": float(rng.uniform(45.0, 62.0)), "effect": effect, "params": {}}
     if effect == "misalignment":
-        spec["params"] = {"angle_deg": float(rng.uniform(1.5, 6.0) * rng.choice([-1, 1]))}
+        spec["params"] = {"angle_deg": float(rng.uniform(0.3, 6.0) * rng.choice([-1, 1]))}
     elif effect == "compaction":
-        spec["params"] = {"onset_deg": float(rng.uniform(25.0, 50.0)),
-                          "stiffness": float(math.exp(rng.uniform(math.log(50.0),
+        spec["params"] = {"onset_deg": float(rng.uniform(25.0, 55.0)),
+                          "stiffness": float(math.exp(rng.uniform(math.log(5.0),
                                                                   math.log(3000.0))))}
     elif effect == "clamp_slip":
         nominal = dict(spec, effect="none", params={})
         dmax = _travel(spec["gamma_max_deg"], L)
         fmax = float(synth_force(nominal, np.array([dmax]), alpha_imperfection=0.0)[0])
-        spec["params"] = {"force_limit": float(rng.uniform(0.35, 0.9)) * fmax}
+        spec["params"] = {"force_limit": float(rng.uniform(0.35, 1.05)) * fmax}
     return spec
 
 
@@ -135,8 +141,8 @@ def _travel(gamma_deg, L):
 
 
 def sample_curve(spec: dict, rng: np.random.Generator):
-    """(travel m, noisy force N, noise sd N) of one specimen: uneven sampling, its own
-    imperfection, load-cell noise."""
+    """(travel m, noisy force N, noise sd N, yarn-angle error rad) of one specimen: uneven
+    sampling, its own imperfection, load-cell noise."""
     dmax = _travel(spec["gamma_max_deg"], spec["frame_side"])
     n = int(rng.integers(150, 501))
     # uneven sampling: a random smooth density over the travel
@@ -147,7 +153,7 @@ def sample_curve(spec: dict, rng: np.random.Generator):
     alpha = math.radians(0.5) * float(rng.standard_normal())
     f = synth_force(spec, travel, alpha_imperfection=alpha)
     sd = float(rng.uniform(0.003, 0.02)) * float(np.max(np.abs(f)))
-    return travel, f + sd * rng.standard_normal(f.size), sd
+    return travel, f + sd * rng.standard_normal(f.size), sd, alpha
 
 
 def write_case(folder: Path, spec: dict, travel, force, name: str) -> Path:
@@ -170,31 +176,28 @@ def write_case(folder: Path, spec: dict, travel, force, name: str) -> Path:
     return folder
 
 
-def planted_identifiable(spec: dict, travel, sd) -> bool:
-    """Whether the planted effect moves the noise-free curve beyond the nominal spread
-    (module docstring)."""
+def planted_identifiable(spec: dict, travel, sd, alpha: float = 0.0) -> bool:
+    """Whether the planted effect moves the noise-free curve beyond the spread
+    (:func:`jaxtex.gap.shear.planted_identifiable`; module docstring)."""
+    from jaxtex.gap import shear
     from jaxtex.gap.case import frame_scene_of
     from jaxtex.gap.measure import bin_curve
-    from jaxtex.gap.shear import CHI2_99, ShearData, covariance, ensemble
     from jaxtex.io.case import FabricEntries, FrameSpec
 
     if spec["effect"] == "none":
         return False
     L = spec["frame_side"]
     g = _frame_gamma(travel, L)
-    with_eff = synth_force(spec, travel, alpha_imperfection=0.0)
-    nominal = synth_force(dict(spec, effect="none", params={}), travel, alpha_imperfection=0.0)
-    v1, s1, m, _ = bin_curve(g, with_eff, noise=sd)
-    v0, _, _, _ = bin_curve(g, nominal, noise=sd)
-    data = ShearData(np.radians(GRID_DEG), v1, s1, m, sd, L, spec["fabric_side"])
-
+    # the specimen as tested (its own yarn-angle error alpha) with and without the effect
+    v1, s1, m, _ = bin_curve(g, synth_force(spec, travel, alpha_imperfection=alpha),
+                             noise=sd)
+    v0, _, _, _ = bin_curve(g, synth_force(dict(spec, effect="none", params={}), travel,
+                                           alpha_imperfection=alpha), noise=sd)
+    data = shear.ShearData(np.radians(GRID_DEG), v1, s1, m, sd, L, spec["fabric_side"])
     fabric = FabricEntries(spec["a1111"], spec["a1111"], spec["a1212"], spec["a1122"],
                            5e-6, 5e-6, 0.5, preset=spec["preset"])
     scene = frame_scene_of(fabric, FrameSpec(L, spec["fabric_side"]))
-    C = covariance(data, ensemble(scene, data))
-    dlt = np.where(m, v1 - v0, 0.0)
-    d2 = float(dlt @ np.linalg.solve(C, dlt))
-    return d2 > CHI2_99[len(spec["params"])]
+    return shear.planted_identifiable(spec["effect"], spec["params"], scene, data, v1 - v0)
 
 
 # ----------------------------------------------------------------- the run
@@ -236,12 +239,13 @@ def selftest(out, *, n: int = 60, seed: int = 0, log=None) -> dict:
         rng = np.random.default_rng([seed, i])
         effect = EFFECTS[i % len(EFFECTS)]
         spec = draw_case(rng, effect)
-        travel, force, sd = sample_curve(spec, rng)
+        travel, force, sd, alpha = sample_curve(spec, rng)
         write_case(folder / "main", spec, travel, force, f"selftest_{i:03d}")
-        t2, f2, _ = sample_curve(spec, rng)
+        t2, f2, _, _ = sample_curve(spec, rng)
         write_case(folder / "sibling", spec, t2, f2, f"selftest_{i:03d}_sibling")
         truth = {"effect": effect, "params": spec["params"], "noise_N": sd,
-                 "identifiable": planted_identifiable(spec, travel, sd), "spec": spec}
+                 "imperfection_deg": math.degrees(alpha),
+                 "identifiable": planted_identifiable(spec, travel, sd, alpha), "spec": spec}
         t0 = time.perf_counter()
         rep = run_gap(folder / "main", rep_p, holdout=[folder / "sibling"], plot=(i < 8))
         truth["seconds"] = time.perf_counter() - t0

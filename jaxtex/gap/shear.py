@@ -9,7 +9,8 @@ sure that is.
 **Spread.** The nominal model is deterministic, a real test is not: each specimen is
 cut and clamped with a small yarn-angle error. The nominal ensemble has
 :data:`ENSEMBLE_SIZE` members whose yarns lie at a random angle, normal with standard
-deviation :data:`IMPERFECTION_DEG` (the cutting and clamping tolerance of a careful
+deviation :data:`IMPERFECTION_DEG` (stratified draws: the ensemble's sample variance is
+exactly that) (the cutting and clamping tolerance of a careful
 laboratory; an assumption, stated). Its covariance over the grid plus the measurement's
 own noise (``sigma`` per bin) is the covariance C against which every gap and every
 improvement is judged; ``spread`` is sqrt(mean diag C) over the measured bins (N, or the
@@ -39,17 +40,22 @@ parameters). The second term is the Occam factor: a parameter costs the log of h
 of its prior range the data rule out; an effect that moves nothing costs nothing and
 gains nothing (evidence ~ 0). Misalignment gets ln 2 for its two symmetric modes.
 
-**Identifiable**: the fitted effect moves the simulated curve by more than the spread, in
-the same metric: d^2 = (f_fit - f_nom)^T C^-1 (f_fit - f_nom) above the 99 % quantile of
-chi-square with k degrees of freedom. **Diagnosis**: the identifiable candidate of
-highest evidence if that evidence exceeds :data:`EVIDENCE_THRESHOLD` (3 nats, a Bayes
-factor of 20: "strong" on the Kass-Raftery scale), else ``"none"``. Candidates within
-:data:`TIE_NATS` of the diagnosis are ``tied_with`` it, and the band where their fitted
-curves differ most (in spreads) is the ``separating_measurement``.
+**Identifiable**: the fitted effect moves the simulated curve beyond the spread by enough
+to be named: with d^2 = (f_fit - f_nom)^T C^-1 (f_fit - f_nom) its noise-free evidence
+d^2 / 2 - ln(V / V_post) exceeds :data:`EVIDENCE_THRESHOLD` (:func:`is_identifiable`;
+the self-test's generator judges a planted effect by the same rule).
+
+**Diagnosis**: the identifiable candidate of highest evidence if that evidence exceeds
+:data:`EVIDENCE_THRESHOLD` (3 nats, a Bayes factor of 20: "strong" on the Kass-Raftery
+scale), else ``"none"``. Candidates within :data:`TIE_NATS` of the diagnosis are
+``tied_with`` it, and the band where their fitted curves differ most (in spreads) is the
+``separating_measurement``.
 
 **Uncertainty**: one standard deviation of each fitted parameter from the Laplace
-covariance (J^T J)^-1, inflated by chi2_fit / (n - k) when the fit leaves more misfit
-than the spread allows.
+covariance (J^T J)^-1 with the covariance C re-evaluated on the ensemble around the
+fitted state (a specimen's yarn-angle error moves a misaligned frame's curve to first
+order, the nominal one only to second), inflated by chi2_fit / (n - k) when the fit
+leaves more misfit than that spread allows.
 """
 
 from __future__ import annotations
@@ -81,7 +87,6 @@ STARTS = {"misalignment": [{"angle_deg": a} for a in (1.0, 3.0, 6.0, 10.0)],
           "compaction": [{"onset_deg": o, "stiffness": 100.0}
                          for o in (15.0, 22.0, 30.0, 38.0, 46.0, 55.0)],
           "clamp_slip": [{"force_limit_rel": r} for r in (0.3, 0.6, 0.9, 1.2)]}
-CHI2_99 = {1: 6.635, 2: 9.210, 3: 11.345}
 
 
 # ----------------------------------------------------------------- the model on the grid
@@ -129,9 +134,12 @@ def apply_fit(scene, name, z, fmax):
 def ensemble(scene: ShearFrameScene, data: ShearData, *, n: int = ENSEMBLE_SIZE,
              sigma_deg: float = IMPERFECTION_DEG, seed: int = 0) -> np.ndarray:
     """(n, k) curves of nominal specimens with random yarn-angle errors (deg rms)."""
-    rng = np.random.default_rng(seed)
+    # stratified normal draws (quantiles at (i + 1/2)/n, shuffled, scaled to unit sample
+    # variance): the ensemble's variance is the stated one, not a sampling accident
+    q = np.asarray(jax.scipy.special.ndtri((np.arange(n) + 0.5) / n))
+    q = np.random.default_rng(seed).permutation(q / q.std(ddof=1))
     base = float(scene.misalignment_rad)
-    angles = base + np.radians(sigma_deg) * rng.standard_normal(n)
+    angles = base + np.radians(sigma_deg) * q
 
     def one(a):
         return predict(eqx.tree_at(lambda s: s.misalignment_rad, scene, a), data)
@@ -224,9 +232,8 @@ def _keys(name):
     return list(PRIOR[name])
 
 
-def fit_effect(name: str, scene: ShearFrameScene, data: ShearData, Lw: np.ndarray,
-               y_nom: np.ndarray, chi2_nom: float) -> Fit:
-    """Fit effect ``name`` to ``data`` (whitened by the Cholesky factor ``Lw`` of C)."""
+def _setup(name: str, scene, data: ShearData, Lw: np.ndarray):
+    """(keys, scales, lower, upper bounds in z, kernel args, fmax) of a fit."""
     keys = _keys(name)
     m = np.asarray(data.mask)
     y = np.where(m, data.value, 0.0)
@@ -240,6 +247,49 @@ def fit_effect(name: str, scene: ShearFrameScene, data: ShearData, Lw: np.ndarra
     args = (name, scene, jnp.asarray(data.gamma_rad), jnp.asarray(y),
             jnp.asarray(np.linalg.inv(Lw)), jnp.asarray(m), jnp.asarray(sc),
             jnp.asarray(fmax), data.unit)
+    return keys, sc, lo, hi, args, fmax
+
+
+def occam(name: str, J: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> float:
+    """ln(V / V_post) (nats): the Occam factor of the Laplace evidence, the posterior
+    volume capped at the prior's (module docstring); ln 2 less for misalignment's two
+    symmetric modes."""
+    k = J.shape[1]
+    vol = float(np.prod(hi - lo))
+    sign, logdet = np.linalg.slogdet(J.T @ J + 1e-12 * np.eye(k))
+    ln_post = (min(0.5 * k * math.log(2 * math.pi) - 0.5 * logdet, math.log(vol))
+               if sign > 0 else math.log(vol))
+    return math.log(vol) - ln_post - (math.log(2.0) if name == "misalignment" else 0.0)
+
+
+def is_identifiable(moved_d2: float, occam_nats: float) -> bool:
+    """An effect that moves the curve by d^2 (Mahalanobis, under the spread) is
+    identifiable when its noise-free evidence d^2 / 2 - Occam exceeds the diagnosis
+    threshold: the diagnosis would name it from a measurement of the expected size."""
+    return bool(0.5 * moved_d2 - occam_nats > EVIDENCE_THRESHOLD)
+
+
+def planted_identifiable(name: str, params: dict, scene, data: ShearData, shift) -> bool:
+    """Whether effect ``name`` at ``params`` (the spec's keys), shifting the noise-free
+    curve by ``shift`` on the grid of ``data``, is identifiable against the nominal
+    ``scene``: :func:`is_identifiable` of the shift under the nominal spread and of the
+    Occam factor at ``params`` (the rule the candidates follow)."""
+    fmax = float(np.max(np.abs(data.value[data.mask])))
+    z = ({"force_limit_rel": math.log(params["force_limit"] / fmax)}
+         if name == "clamp_slip" else dict(params))
+    Lw = _whitener(covariance(data, ensemble(scene, data)))
+    keys, sc, lo, hi, args, _ = _setup(name, scene, data, Lw)
+    zv = np.array([z[k] for k in keys]) / sc
+    J = np.asarray(_whitened_jac(jnp.asarray(zv), *args))
+    dm = np.linalg.solve(Lw, np.where(data.mask, np.asarray(shift), 0.0))
+    return is_identifiable(float(dm @ dm), occam(name, J, lo, hi))
+
+
+def fit_effect(name: str, scene: ShearFrameScene, data: ShearData, Lw: np.ndarray,
+               y_nom: np.ndarray, chi2_nom: float) -> Fit:
+    """Fit effect ``name`` to ``data`` (whitened by the Cholesky factor ``Lw`` of C)."""
+    keys, sc, lo, hi, args, fmax = _setup(name, scene, data, Lw)
+    m = np.asarray(data.mask)
 
     best = None
     for start in STARTS[name]:
@@ -254,22 +304,22 @@ def fit_effect(name: str, scene: ShearFrameScene, data: ShearData, Lw: np.ndarra
     zd = {k: float(z[i] * sc[i]) for i, k in enumerate(keys)}
     fit_scene = apply_fit(scene, name, zd, fmax)
     curve = np.asarray(predict(fit_scene, data))
-    # Laplace evidence with the posterior volume capped at the prior's
     k = len(keys)
-    vol = float(np.prod(hi - lo))
-    JtJ = J.T @ J
-    sign, logdet = np.linalg.slogdet(JtJ + 1e-12 * np.eye(k))
-    ln_post = min(0.5 * k * math.log(2 * math.pi) - 0.5 * logdet, math.log(vol)) \
-        if sign > 0 else math.log(vol)
-    evidence = 0.5 * (chi2_nom - chi2) - (math.log(vol) - ln_post)
-    if name == "misalignment":
-        evidence += math.log(2.0)
+    occ = occam(name, J, lo, hi)
+    evidence = 0.5 * (chi2_nom - chi2) - occ
+    n = int(m.sum())
+    # the uncertainty: the specimens' imperfection acts around the fitted state, not the
+    # nominal one (a yarn-angle error moves a misaligned frame's curve to first order), so
+    # the covariance and the Jacobian are re-evaluated with the ensemble of the fit
+    Lf = _whitener(covariance(data, ensemble(fit_scene, data)))
+    args_f = args[:4] + (jnp.asarray(np.linalg.inv(Lf)),) + args[5:]
+    rf = np.asarray(_whitened(jnp.asarray(z), *args_f))
+    Jf = np.asarray(_whitened_jac(jnp.asarray(z), *args_f))
     dm = np.linalg.solve(Lw, np.where(m, curve - y_nom, 0.0))
     moved = float(dm @ dm)
-    n = int(m.sum())
-    infl = max(1.0, chi2 / max(1, n - k))
+    infl = max(1.0, float(rf @ rf) / max(1, n - k))
     try:
-        cov = np.linalg.inv(JtJ) * infl
+        cov = np.linalg.inv(Jf.T @ Jf) * infl
         sd = np.sqrt(np.maximum(np.diag(cov), 0.0)) * sc
     except np.linalg.LinAlgError:
         sd = np.full(k, np.inf)
@@ -281,7 +331,7 @@ def fit_effect(name: str, scene: ShearFrameScene, data: ShearData, Lw: np.ndarra
     g_fit = _rms(data, curve)
     return Fit(name, zd, effect_params(name, zd, fmax), curve, float(chi2), g_fit,
                (g_nom - g_fit) / g_nom if g_nom > 0 else 0.0, float(evidence),
-               moved > CHI2_99.get(k, 11.345), unc, moved)
+               is_identifiable(moved, occ), unc, moved)
 
 
 def _rms(data: ShearData, curve) -> float:
