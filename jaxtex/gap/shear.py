@@ -47,7 +47,11 @@ the self-test's generator judges a planted effect by the same rule).
 
 **Diagnosis**: the identifiable candidate of highest evidence if that evidence exceeds
 :data:`EVIDENCE_THRESHOLD` (3 nats, a Bayes factor of 20: "strong" on the Kass-Raftery
-scale), else ``"none"``. Candidates within :data:`TIE_NATS` of the diagnosis are
+scale) and it shrinks the reported gap (the fit weighs bins by the spread, the gap does
+not: a fit that trades a large raw residual where the spread is large for small ones
+where it is small is not a diagnosis), else ``"none"``; also ``"none"`` when the
+nominal gap is within the spread (its chi2 below the 99 % point of chi-square with n
+degrees of freedom, n the measured bins): then there is nothing to explain. Candidates within :data:`TIE_NATS` of the diagnosis are
 ``tied_with`` it, and the band where their fitted curves differ most (in spreads) is the
 ``separating_measurement``.
 
@@ -408,7 +412,10 @@ def diagnose_shear(scene: ShearFrameScene, data: ShearData, *, effects=None,
     chi2_nom = float(r0 @ r0)
     fits = [fit_effect(nm, scene, data, Lw, y_nom, chi2_nom) for nm in names]
     fits.sort(key=lambda f: -f.evidence)
-    ok = [f for f in fits if f.identifiable and f.evidence > EVIDENCE_THRESHOLD]
+    n = int(m.sum())
+    beyond = chi2_nom > n + 2.33 * math.sqrt(2.0 * n)  # chi-square's 99 % point, approx.
+    ok = [f for f in fits if beyond and f.identifiable and f.evidence > EVIDENCE_THRESHOLD
+          and f.shrink > 0.0]
     diagnosis = ok[0].effect if ok else "none"
     tied, sep = [], None
     if ok:
