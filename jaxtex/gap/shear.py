@@ -51,9 +51,9 @@ scale) and it shrinks the reported gap (the fit weighs bins by the spread, the g
 not: a fit that trades a large raw residual where the spread is large for small ones
 where it is small is not a diagnosis), else ``"none"``; also ``"none"`` when the
 nominal gap is within the spread (its chi2 below the 99 % point of chi-square with n
-degrees of freedom, n the measured bins): then there is nothing to explain. Candidates within :data:`TIE_NATS` of the diagnosis are
-``tied_with`` it, and the band where their fitted curves differ most (in spreads) is the
-``separating_measurement``.
+degrees of freedom, n the measured bins): then there is nothing to explain. Candidates
+within :data:`TIE_NATS` of the diagnosis are ``tied_with`` it, and the band where their
+fitted curves differ most (in spreads) is the ``separating_measurement``.
 
 **Uncertainty**: one standard deviation of each fitted parameter from the Laplace
 covariance (J^T J)^-1 with the covariance C re-evaluated on the ensemble around the
