@@ -178,3 +178,28 @@ def test_preset_fills_a_shear_frame_case(tmp_path):
     for k in ("a1111", "a2222", "a1212", "a1122"):
         assert getattr(c.fabric, k) == pytest.approx(ref[f"{k}_N_per_m"], rel=1e-3), k
     assert c.fabric.d11 > 0 and c.fabric.d22 > 0
+
+
+def test_process_table_optional_absent_keys_zero_and_the_drape_command_uses_it(tmp_path):
+    from jaxtex.cli import build_parser
+    from jaxtex.cli.drape import scene_inputs
+
+    c = read_case(_write(tmp_path, SPEC_EXAMPLE))
+    assert (c.process.gravity, c.process.tool_friction, c.process.given) == (0.0, 0.0, ())
+    text = SPEC_EXAMPLE.replace("[measurement]", "[process]\ngravity = 9.81\n\n[measurement]")
+    c = read_case(_write(tmp_path, text))
+    assert (c.process.gravity, c.process.tool_friction) == (9.81, 0.0)
+    assert c.process.given == ("gravity",)
+    # jaxtex drape --case: the case's process is the nominal one, an option overrides it
+    args = build_parser().parse_args(["drape", "--case", str(tmp_path), "--out", "x"])
+    proc = scene_inputs(args)["process"]
+    assert (float(proc.gravity_m_per_s2), float(proc.tool_friction)) == (9.81, 0.0)
+    args = build_parser().parse_args(["drape", "--case", str(tmp_path), "--gravity", "0",
+                                      "--out", "x"])
+    assert float(scene_inputs(args)["process"].gravity_m_per_s2) == 0.0
+    for bad, word in (("gravity = -1.0", ">= 0"), ("tool_friction = \"high\"", "number"),
+                      ("g = 9.81", "unknown")):
+        with pytest.raises(JaxtexError, match=r"\[process\]") as ei:
+            read_case(_write(tmp_path, SPEC_EXAMPLE.replace(
+                "[measurement]", f"[process]\n{bad}\n\n[measurement]")))
+        assert word in str(ei.value) and "\n" not in str(ei.value)

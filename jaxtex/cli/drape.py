@@ -35,11 +35,12 @@ def add_scene_options(p, *, cut=0.0, tool_friction=0.0, gravity=0.0, offset="0,0
     p.add_argument("--side", default=None, help="specimen side (default 450mm or the case's)")
     p.add_argument("--steps", type=int, default=5, help="load steps over the stroke (default 5)")
     p.add_argument("--stroke", default=None, help="punch stroke (default 100mm or the case's)")
-    p.add_argument("--tool-friction", type=float, default=tool_friction,
+    p.add_argument("--tool-friction", type=float, default=None,
                    help="Coulomb coefficient between fabric and punch/die (default "
-                   f"{tool_friction:g}; not the crossover friction of the fabric)")
-    p.add_argument("--gravity", type=float, default=gravity,
-                   help=f"gravity g in m/s^2 (default {gravity:g})")
+                   f"{tool_friction:g}, or the case's [process]; not the crossover friction "
+                   "of the fabric)")
+    p.add_argument("--gravity", type=float, default=None,
+                   help=f"gravity g in m/s^2 (default {gravity:g}, or the case's [process])")
     p.add_argument("--offset", default=offset,
                    help=f"placement offset dx,dy of the specimen centre (default {offset}), "
                    "e.g. 10mm,5mm")
@@ -50,7 +51,8 @@ def add_scene_options(p, *, cut=0.0, tool_friction=0.0, gravity=0.0, offset="0,0
     p.add_argument("--dynamic", action="store_true", help="BDF1 dynamics instead of "
                    "quasi-static")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
-    p.set_defaults(default_cut=cut)
+    p.set_defaults(default_cut=cut, default_tool_friction=tool_friction,
+                   default_gravity=gravity)
 
 
 def register(subparsers) -> None:
@@ -79,7 +81,11 @@ def scene_inputs(args) -> dict:
     scene keywords of :func:`jaxtex.scenes.drape.drape_scene`)."""
     from jaxtex.scenes import Process
 
-    name, fabric, mold, side, cut = _inputs(args)
+    name, fabric, mold, side, cut, proc = _inputs(args)
+    # an option given wins, then the case's [process], then the command's default
+    for key, opt in (("tool_friction", "tool_friction"), ("gravity", "gravity")):
+        if getattr(args, opt) is None:
+            setattr(args, opt, proc.get(key, getattr(args, f"default_{opt}")))
     parts = str(args.offset).split(",")
     if len(parts) != 2:
         raise JaxtexError(f"--offset must be dx,dy (e.g. 10mm,5mm), got {args.offset!r}")
@@ -123,9 +129,11 @@ def _inputs(args):
                    die_fillet=m.die_fillet, stroke=m.stroke)
         bhp = m.blank_holder_pressure
         name = case.name
+        proc = {k: getattr(case.process, k) for k in case.process.given}
     else:
         fabric = args.sample or "A"
         name = f"sample_{fabric}"
+        proc = {}
     if args.side is not None:
         side = parse_length(args.side, "--side")
     if args.stroke is not None:
@@ -139,7 +147,7 @@ def _inputs(args):
     else:
         mold = sphere(radius=geo["punch_radius"], stroke=geo["stroke"], below=False,
                       with_plate=True)
-    return name, fabric, mold, side, cut
+    return name, fabric, mold, side, cut, proc
 
 
 def run(args) -> int:

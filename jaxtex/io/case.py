@@ -100,6 +100,7 @@ class ProcessSpec:
 
     gravity: float = 0.0
     tool_friction: float = 0.0
+    given: tuple = ()  # the keys the case states (the others are the spec's 0)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -284,7 +285,8 @@ def read_case(path, *, check_files: bool = False) -> MeasurementCase:
         pr = c.table(data, "process")
         c.unknown(pr, "process", set(_PROCESS))
         process = ProcessSpec(*(c.number(pr, "process", k, u, allow_zero=True)
-                                if k in pr else 0.0 for k, u in _PROCESS.items()))
+                                if k in pr else 0.0 for k, u in _PROCESS.items()),
+                              given=tuple(k for k in _PROCESS if k in pr))
 
     meas = c.table(data, "measurement")
     mold = frame = scan = curve = None

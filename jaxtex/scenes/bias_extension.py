@@ -148,10 +148,10 @@ def bias_extension(law: sl.ShearLaw, *, a1111, a2222, a1122=0.0, width=0.1, heig
     lower fixed, the upper moved by delta along the long axis); z is held at 0.
     """
 
-    from jaxtex.scenes.shear_frame import shear_law_term
     from jaxtex.sheet.energy import membrane_term
     from jaxtex.sheet.material import from_entries
     from jaxtex.sheet.mesh import rect_mesh
+    from jaxtex.sheet.shear_law import shear_law_term, with_shear_law
     from jaxtex.solve.loadstep import step_loads
     from jaxtex.solve.newton import NewtonOptions, energy_and_grad, minimize
     from jaxtex.solve.problem import Problem
@@ -166,11 +166,9 @@ def bias_extension(law: sl.ShearLaw, *, a1111, a2222, a1122=0.0, width=0.1, heig
     # trellis without stretching a yarn; the uniform-diagonal mesh has edges across one
     # yarn family and locks (measured: Eq. 18 force 2.6x the ideal value at 5 deg)
     mesh = rect_mesh(width, height, h, pattern="union_jack")
-    mat = from_entries(mesh, a1111, a2222, 1.0, a1122, 1e-6, 1e-6, 1.0,
-                       cut_angle_rad=math.pi / 4)
-    mat = type(mat)(A=mat.A.at[:, 2, 2].set(0.0), D=mat.D, areal_density=mat.areal_density,
-                    cut_angle_rad=mat.cut_angle_rad)
-    params = {"material": mat, "law": law}
+    mat = with_shear_law(from_entries(mesh, a1111, a2222, 1.0, a1122, 1e-6, 1e-6, 1.0,
+                                      cut_angle_rad=math.pi / 4), law)
+    params = {"material": mat}
     problem = Problem(terms=(membrane_term(mesh), shear_law_term(mesh)), n_nodes=mesh.n_nodes)
     X = np.asarray(mesh.X)
     top = np.where(np.abs(X[:, 1] - height / 2) < 1e-9)[0]

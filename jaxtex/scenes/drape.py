@@ -218,6 +218,7 @@ def drape_scene(
     fixed_mask=None,
     material: SheetMaterial | None = None,
     constants: SolverConstants | None = None,
+    shear_law=None,
 ) -> DrapeScene:
     """A :class:`DrapeScene`, pure JAX in ``fabric`` and ``process``.
 
@@ -230,7 +231,11 @@ def drape_scene(
     ``qs_inertia * d_max / h^2`` and the force tolerances ``rtol`` / ``path_rtol`` times
     ``a_max * h`` (N per node). ``tool_friction_term`` adds the friction term even at
     zero coefficient (default: when ``process.tool_friction`` is traced or > 0).
-    Raises JaxtexError on bad input.
+    ``shear_law``: None (the membrane's linear a1212 carries the in-plane shear), a
+    :class:`~jaxtex.unitcell.shear.ShearLaw`, or ``"unit_cell"`` (a FabricSpec's own law:
+    crossover friction and locking from its yarn geometry, at the homogenised a1212); it
+    replaces the a1212 term (:mod:`jaxtex.sheet.shear_law`). Raises JaxtexError on bad
+    input.
     """
     if isinstance(mold, str):
         mold = mold_from_name(mold)
@@ -268,6 +273,19 @@ def drape_scene(
     elif material.A.shape != (mesh.n_tris, 3, 3):
         raise JaxtexError(f"material.A must have shape ({mesh.n_tris}, 3, 3) for this mesh, "
                           f"got {material.A.shape}")
+    if shear_law is not None:
+        from jaxtex.sheet.shear_law import with_shear_law
+        from jaxtex.unitcell import shear as sl
+
+        if isinstance(shear_law, str):
+            if shear_law != "unit_cell" or not is_fabric_spec(fabric):
+                raise JaxtexError(f"shear_law = {shear_law!r}: expected None, a ShearLaw or "
+                                  "'unit_cell' (which needs a FabricSpec fabric)")
+            shear_law = sl.shear_law(fabric, a1212=A[2, 2])
+        if not isinstance(shear_law, sl.ShearLaw):
+            raise JaxtexError(f"shear_law must be None, 'unit_cell' or a ShearLaw, got "
+                              f"{type(shear_law).__name__}")
+        material = with_shear_law(material, shear_law)
     friction_acts = not _concrete(process.tool_friction) or float(process.tool_friction) > 0
     friction_on = friction_acts if tool_friction_term is None else bool(tool_friction_term)
     if constants is None:
@@ -359,9 +377,9 @@ def node_areas(mesh):
         jnp.repeat(mesh.area / 3.0, 3))
 
 
-def build_problem(mesh, *, tool_friction: bool):
-    """The drape's Problem: sheet membrane and bending, gravity (``params['g']``),
-    nodal contact (+ tool friction, + inertia)."""
+def build_problem(mesh, *, tool_friction: bool, shear_law: bool = False):
+    """The drape's Problem: sheet membrane and bending (+ the material's shear law),
+    gravity (``params['g']``), nodal contact (+ tool friction, + inertia)."""
     from jaxtex.sheet.energy import sheet_problem
     from jaxtex.solve.problem import ElementTerm, nodal_term
 
@@ -373,6 +391,10 @@ def build_problem(mesh, *, tool_friction: bool):
                        name="gravity", project=False, constant_hessian=True)
     terms = [grav, nodal_term(_contact_fn, n, data={"area": node_areas(mesh), "nid": nid},
                               name="contact")]
+    if shear_law:
+        from jaxtex.sheet.shear_law import shear_law_term
+
+        terms.append(shear_law_term(mesh))
     if tool_friction:
         terms.append(nodal_term(_friction_fn, n, data={"nid": nid}, name="friction"))
     terms.append(nodal_term(_inertia_fn, n, data={"nid": nid}, project=False,
@@ -647,7 +669,8 @@ def solve_drape(scene: DrapeScene, options: DrapeOptions | None = None) -> Drape
     x0 = np.asarray(scene_x0(scene))
     c = scene.constants
     gap, h = float(c.contact_gap_m), scene.h_m
-    problem = build_problem(mesh, tool_friction=scene.tool_friction_term)
+    problem = build_problem(mesh, tool_friction=scene.tool_friction_term,
+                            shear_law=scene.material.shear_law is not None)
     fixed = None if scene.fixed_mask is None else np.asarray(scene.fixed_mask)
     if fixed is not None:
         problem = problem.with_dirichlet(fixed)

@@ -16,8 +16,8 @@ C = dW/dgamma, and F_norm = C / cos(gamma) (independent of L and L_f).
   for the Cao 2008 validation and for predictions of the normalised shear force.
 * :func:`shear_frame` — the clamped specimen as a 3-D sheet (H2's membrane + CR bending
   energies, with the membrane's linear a1212 term replaced by the unit-cell law per
-  triangle, :func:`shear_law_term`); all nodes on the four clamped edges follow the
-  rigid-bar kinematics x = F(gamma) X; interior free in 3-D with a small seeded
+  triangle, :func:`jaxtex.sheet.shear_law.shear_law_term`); all nodes on the four clamped
+  edges follow the rigid-bar kinematics x = F(gamma) X; interior free in 3-D with a small seeded
   out-of-plane imperfection; quasi-static Newton steps to ``gamma_max``. Output: force from
   the reaction forces (virtual power of the boundary gradient, equal to dE/dd at
   equilibrium), shear angle, out-of-plane amplitude; stages: onset of instability from the
@@ -144,31 +144,6 @@ def shear_frame_fast(law: sl.ShearLaw, *, frame_side=DEFAULT_FRAME_SIDE, fabric_
 
 
 # ------------------------------------------------------------------ sheet simulation
-
-
-def _shear_term_fn(xl, d, params, load):
-    """Unit-cell shear energy W(gamma) * area of one triangle (J); gamma from the deformed
-    warp and weft tangents a_i = F R e_i: sin(gamma) = a1.a2 / (|a1| |a2|)."""
-    from jaxtex.sheet.energy import material_of
-    from jaxtex.sheet.membrane import rotation
-
-    law = params["law"]
-    R = rotation(material_of(params).cut_angle_rad)
-    Ds = jnp.stack([xl[1] - xl[0], xl[2] - xl[0]], axis=1)
-    a = Ds @ d["Dm_inv"] @ R
-    a1, a2 = a[:, 0], a[:, 1]
-    s = jnp.dot(a1, a2) / jnp.sqrt(jnp.dot(a1, a1) * jnp.dot(a2, a2))
-    g = jnp.arcsin(jnp.clip(s, -0.999999, 0.999999))
-    return d["area"] * sl.energy_density(law, g)
-
-
-def shear_law_term(mesh):
-    """:class:`~jaxtex.solve.problem.ElementTerm` of the unit-cell shear law on a sheet;
-    params must be a dict with ``'material'`` (SheetMaterial) and ``'law'`` (ShearLaw)."""
-    from jaxtex.solve.problem import ElementTerm
-
-    d = dict(Dm_inv=mesh.Dm_inv, area=mesh.area)
-    return ElementTerm(conn=mesh.tris, fn=_shear_term_fn, data=d, name="shear_law")
 
 
 @dataclass
@@ -460,6 +435,7 @@ def _sheet_problem(law, props, frame_side, element_m):
     from jaxtex.sheet.energy import bending_term, membrane_term
     from jaxtex.sheet.material import from_entries
     from jaxtex.sheet.mesh import square_mesh
+    from jaxtex.sheet.shear_law import shear_law_term, with_shear_law
     from jaxtex.solve.problem import Problem
 
     L = float(frame_side)
@@ -468,12 +444,9 @@ def _sheet_problem(law, props, frame_side, element_m):
         require_positive(k, getattr(props, k))
     h = L / 12.0 if element_m is None else float(element_m)
     mesh = square_mesh(L, h)
-    mat = from_entries(mesh, props.a1111, props.a2222, 1.0, props.a1122, props.d11,
-                       props.d22, props.areal_density)
-    # the unit-cell law carries all of the in-plane shear: drop the linear SVK a1212
-    mat = type(mat)(A=mat.A.at[:, 2, 2].set(0.0), D=mat.D, areal_density=mat.areal_density,
-                    cut_angle_rad=mat.cut_angle_rad)
-    params = {"material": mat, "law": law}
+    mat = with_shear_law(from_entries(mesh, props.a1111, props.a2222, 1.0, props.a1122,
+                                      props.d11, props.d22, props.areal_density), law)
+    params = {"material": mat}
     problem = Problem(terms=(membrane_term(mesh), bending_term(mesh), shear_law_term(mesh)),
                       n_nodes=mesh.n_nodes)
     return problem, params, mesh, np.asarray(mesh.X), mesh.boundary_nodes()

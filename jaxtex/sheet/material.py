@@ -16,6 +16,8 @@ weft; the warp makes the angle ``cut_angle_rad`` with the mesh x axis
 
 from __future__ import annotations
 
+from typing import Any
+
 import equinox as eqx
 import jax
 import jax.numpy as jnp
@@ -31,12 +33,15 @@ class SheetMaterial(eqx.Module):
 
     ``cut_angle_rad`` is the warp angle to the mesh x axis: a scalar, or a per-element
     field (t,) for a yarn misalignment field (the element terms of
-    :mod:`jaxtex.sheet.energy` accept both)."""
+    :mod:`jaxtex.sheet.energy` accept both). ``shear_law``: None (the membrane's linear
+    a1212 carries the shear) or a :class:`~jaxtex.unitcell.shear.ShearLaw` of the whole
+    sheet, set by :func:`jaxtex.sheet.shear_law.with_shear_law` (which zeroes a1212)."""
 
     A: Float[Array, "t 3 3"]
     D: Float[Array, "t 3 3"]
     areal_density: Float[Array, " t"]
     cut_angle_rad: Float[Array, "*t"]
+    shear_law: Any = None
 
 
 def tensor_to_voigt(C) -> jnp.ndarray:
