@@ -95,6 +95,34 @@ def _describe(obj, out: list) -> None:
         raise _Uncacheable(obj)
 
 
+_KEYS: dict = {}
+
+
+def _key(name: str, call_args, leaves, treedef, static) -> str | None:
+    """The cache key of a call (None: uncacheable). Describing the arguments walks every
+    pytree node (milliseconds for a drape's problem), so the result is memoised on what
+    it depends on: the static leaves (with their types: 1, 1.0 and True are equal in
+    Python but not to a trace) and the arrays' shapes and dtypes."""
+    s_leaves, s_def = jax.tree_util.tree_flatten(static)
+    try:
+        memo = (name, treedef, s_def, tuple((type(v), v) for v in s_leaves),
+                tuple((np.shape(v), np.dtype(v.dtype).str) for v in leaves))
+        hash(memo)
+    except TypeError:  # an unhashable static leaf: describe every call
+        memo = None
+    if memo is not None and memo in _KEYS:
+        return _KEYS[memo]
+    desc: list = [name, _source_hash()]
+    try:
+        _describe(call_args, desc)
+        key = hashlib.sha256("\x00".join(desc).encode()).hexdigest()
+    except _Uncacheable:
+        key = None
+    if memo is not None:
+        _KEYS[memo] = key
+    return key
+
+
 def _dir() -> str | None:
     from jaxtex import compile_cache
 
@@ -114,12 +142,9 @@ def kernel(fn):
         leaves, treedef = jax.tree_util.tree_flatten(dyn)
         if folder is None or any(isinstance(v, jax.core.Tracer) for v in leaves):
             return jitted(*args, **kwargs)
-        desc: list = [name, _source_hash()]
-        try:
-            _describe((args, kwargs), desc)
-        except _Uncacheable:
+        key = _key(name, (args, kwargs), leaves, treedef, static)
+        if key is None:
             return jitted(*args, **kwargs)
-        key = hashlib.sha256("\x00".join(desc).encode()).hexdigest()
         f = _LOADED.get(key)
         if f is None:
             path = os.path.join(folder, key + ".jaxexport")
