@@ -195,11 +195,16 @@ def gradcheck(fabric, process, mold, *, wrt=DEFAULT_WRT, rel_step: float = 1e-4,
     area = node_areas(base.mesh)
     consts = base.constants
 
+    # jitted: the scene building and the adjoint's cotangent algebra compile once instead
+    # of dispatching (and, in a fresh process, compiling) hundreds of eager operations
+    @eqx.filter_jit
     def metric(d):
         s = drape_scene(d["fabric"] if fixed_fabric is None else fixed_fabric, d["process"],
                         d["mold"], rtol=rtol, constants=consts, **scene_kw)
         x = drape_states(s)[-1]
         return fold_measure(x, d["mold"], area, t=1.0)
+
+    value_and_grad = eqx.filter_jit(jax.value_and_grad(metric))
 
     def branch():
         """(branch signature, final state) of the latest solve."""
@@ -213,7 +218,7 @@ def gradcheck(fabric, process, mold, *, wrt=DEFAULT_WRT, rel_step: float = 1e-4,
 
     say(f"gradcheck: forward + adjoint ({base.mesh.n_nodes} nodes)")
     with one_line_errors():
-        value, grad = jax.value_and_grad(metric)(inputs)
+        value, grad = value_and_grad(inputs)
         # the backward pass reuses the forward solve: its branch is the base point's
         return _fd_checks(inputs, wrt, value, grad, run, branch(), rel_step, say, t0,
                           scene_kw, rtol, refine_above)

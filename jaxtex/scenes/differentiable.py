@@ -133,12 +133,14 @@ def _drape_fwd(static, *leaves):
 
 def _drape_bwd(static, residuals, ct):
     token, leaves = residuals
-    inexact = [v for v in leaves if jnp.issubdtype(v.dtype, jnp.inexact)]
-    shapes = tuple(jax.ShapeDtypeStruct(v.shape, v.dtype) for v in inexact)
+    # under jit a constant leaf comes back as a weakly typed scalar (no .shape/.dtype)
+    kinds = [(jnp.shape(v), jax.dtypes.result_type(v)) for v in leaves]
+    shapes = tuple(jax.ShapeDtypeStruct(sh, dt) for sh, dt in kinds
+                   if jnp.issubdtype(dt, jnp.inexact))
     cts = iter(jax.pure_callback(partial(_host_backward, static), shapes, token, ct, *leaves,
                                  vmap_method="sequential"))
-    return tuple(next(cts) if jnp.issubdtype(v.dtype, jnp.inexact)
-                 else np.zeros(v.shape, dtype=jax.dtypes.float0) for v in leaves)
+    return tuple(next(cts) if jnp.issubdtype(dt, jnp.inexact)
+                 else np.zeros(sh, dtype=jax.dtypes.float0) for sh, dt in kinds)
 
 
 _drape.defvjp(_drape_fwd, _drape_bwd)

@@ -266,7 +266,8 @@ def drape_scene(
     check_definite(A, D)
     source = fabric.source if isinstance(fabric, Stiffness) else "homogenised FabricSpec"
 
-    mesh = square_mesh(side_m, element_m, mesh_pattern)
+    with jax.ensure_compile_time_eval():  # constants, concrete even under jit
+        mesh = square_mesh(side_m, element_m, mesh_pattern)
     h = side_m / max(1, round(side_m / element_m))
     if material is None:
         material = uniform_material(mesh.n_tris, A, D, rho)
