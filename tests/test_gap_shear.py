@@ -221,3 +221,26 @@ def test_cao2008_labs_through_the_api():
     rep = diagnose_shear(scene, shear_data_from_angles(g, f, name="UN")).report()
     assert rep["gap_nominal"] > rep["spread"] > 0
     assert {c["effect"] for c in rep["candidates"]} == set(SPEC_PARAMS)
+
+
+def test_cli_drape_case_is_refused_in_one_line(tmp_path, capsys):
+    (tmp_path / "case.toml").write_text("""name = "d"
+test = "drape"
+[fabric]
+preset = "A"
+[specimen]
+side = 0.45
+cut_angle_deg = 0.0
+[mold]
+type = "punch_die"
+punch_radius = 0.100
+die_radius = 0.103
+die_fillet = 0.010
+stroke = 0.100
+[measurement]
+scan = "scan.ply"
+""")
+    rc = main(["gap", str(tmp_path), "--out", str(tmp_path / "o" / "r.json")])
+    err = capsys.readouterr().err
+    assert rc == 2 and "shear_frame cases only" in err and err.count("\n") == 1
+    assert not (tmp_path / "o").exists()

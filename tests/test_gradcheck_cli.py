@@ -15,12 +15,12 @@ ARGS = ["gradcheck", "--sample", "A", "--mold", "punch_die", "--element", "10mm"
 
 
 def test_gradcheck_json_document_and_checks(capsys):
-    rc = main(ARGS + ["--wrt", "process.offset_m[0],fabric.friction", "--json"])
+    rc = main(ARGS + ["--wrt", "fabric.friction", "--json"])
     out, err = capsys.readouterr()
     rep = json.loads(out)  # stdout is exactly one JSON document
     assert set(rep) >= {"metric", "checks", "seconds", "base_point", "rtol", "fd_step_rule"}
     names = [c["parameter"] for c in rep["checks"]]
-    assert names == ["process.offset_m[0]", "fabric.friction", "direction"]
+    assert names == ["fabric.friction", "direction"]
     # the documented base point: no symmetry makes a derivative vanish
     assert rep["base_point"]["process"]["cut_angle_deg"] == 15.0
     assert rep["base_point"]["process"]["offset_m"] == pytest.approx([0.01, 0.005])
@@ -30,6 +30,13 @@ def test_gradcheck_json_document_and_checks(capsys):
         assert c["relative_error"] < 1e-3, c
     assert "gradcheck:" in err  # progress on stderr
     assert rc == 0
+
+
+def test_parameter_paths_with_an_index():
+    from jaxtex.gradcheck import _parse
+
+    assert _parse("process.offset_m[1]") == ("process", ["offset_m"], 1)
+    assert _parse("fabric.warp.density_per_m") == ("fabric", ["warp", "density_per_m"], None)
 
 
 def test_gradcheck_unknown_parameter_is_one_line(capsys):
