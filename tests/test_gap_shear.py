@@ -7,6 +7,7 @@ import math
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from test_case import SHEAR_EXAMPLE, SPEC_EXAMPLE
 
 from jaxtex.cli import main
 from jaxtex.effects.shear_frame import SHEAR_FRAME_EFFECTS as EFFECTS
@@ -98,26 +99,11 @@ def _write_case(folder, travel, force, name="c1", a1212=311.2):
     from jaxtex.io.curve import write_shear_csv
 
     folder.mkdir(parents=True, exist_ok=True)
-    (folder / "case.toml").write_text(f"""name = "{name}"
-test = "shear_frame"
-[fabric]
-a1111 = 8559.0
-a2222 = 8559.0
-a1212 = {a1212}
-a1122 = 14.2
-bending = [5.0e-6, 5.0e-6]
-areal_density = 0.08
-[specimen]
-side = 0.4
-cut_angle_deg = 0.0
-[frame]
-side = 0.4
-fabric_side = 0.4
-[process]
-gravity = 9.81
-[measurement]
-curve = "shear.csv"
-""")
+    text = (SHEAR_EXAMPLE.replace('name = "drape_A_01"', f'name = "{name}"')
+            .replace("fabric_side = 0.350", "fabric_side = 0.400")
+            .replace("a1212 = 311.2", f"a1212 = {a1212}")
+            .replace("[measurement]", "[process]\ngravity = 9.81\n\n[measurement]"))
+    (folder / "case.toml").write_text(text)
     write_shear_csv(folder / "shear.csv", travel, force)
     return folder
 
@@ -224,22 +210,7 @@ def test_cao2008_labs_through_the_api():
 
 
 def test_cli_drape_case_is_refused_in_one_line(tmp_path, capsys):
-    (tmp_path / "case.toml").write_text("""name = "d"
-test = "drape"
-[fabric]
-preset = "A"
-[specimen]
-side = 0.45
-cut_angle_deg = 0.0
-[mold]
-type = "punch_die"
-punch_radius = 0.100
-die_radius = 0.103
-die_fillet = 0.010
-stroke = 0.100
-[measurement]
-scan = "scan.ply"
-""")
+    (tmp_path / "case.toml").write_text(SPEC_EXAMPLE)
     rc = main(["gap", str(tmp_path), "--out", str(tmp_path / "o" / "r.json")])
     err = capsys.readouterr().err
     assert rc == 2 and "shear_frame cases only" in err and err.count("\n") == 1
