@@ -1,7 +1,9 @@
-"""Wrinkle metrics of formed sheets (fold count, amplitudes, ring profiles) and the
+"""Wrinkle metrics of formed sheets (fold count, amplitudes, ring profiles, the
+phase-free fold spectrum by ring) and the
 self-intersection check of folds (the sheet model has no self-contact)."""
 
 from jaxtex.metrics.intersections import self_intersections
+from jaxtex.metrics.spectrum import azimuthal_spectrum, fold_spectrum
 from jaxtex.metrics.wrinkles import (
     fold_measure,
     region_radii,
@@ -11,5 +13,6 @@ from jaxtex.metrics.wrinkles import (
     wrinkle_metrics,
 )
 
-__all__ = ["fold_measure", "region_radii", "ring_profile", "ring_profile_smooth",
-           "self_intersections", "surface_deviation", "wrinkle_metrics"]
+__all__ = ["azimuthal_spectrum", "fold_measure", "fold_spectrum", "region_radii",
+           "ring_profile", "ring_profile_smooth", "self_intersections", "surface_deviation",
+           "wrinkle_metrics"]
