@@ -1,0 +1,48 @@
+"""Draw-in of the cut edge: the plan outline of a formed specimen by azimuth.
+
+How far the edge is drawn in towards the mould axis is a fold-phase-robust feature of a
+drape (the folds move, the outline barely does). For azimuth bins of width 2 pi / n the
+outline radius is the median of the ``top`` (default 5) largest plan radii
+r = sqrt(x^2 + y^2) of the points in the bin (robust to fewer than ``top``/2 outlier
+points beyond the edge; biased inwards by about one point spacing); the draw-in is the
+flat specimen's outline (the largest radius of the square within the bin) minus the
+formed one. Works on a scan's point cloud and on the
+simulated nodes alike (host numpy; bins without points are NaN: holes stay holes, but a
+bin that a hole covers in part reads the outline of what is left).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+
+def outline_by_azimuth(points, n_bins: int = 72, top: int = 5):
+    """(azimuth bin centres (n,) rad, outline radius (n,) m) of ``points`` (m, >=2)."""
+    p = np.asarray(points, float)
+    r = np.hypot(p[:, 0], p[:, 1])
+    th = np.mod(np.arctan2(p[:, 1], p[:, 0]), 2 * math.pi)
+    idx = np.minimum((th / (2 * math.pi) * n_bins).astype(int), n_bins - 1)
+    out = np.full(n_bins, np.nan)
+    for b in range(n_bins):
+        rb = r[idx == b]
+        if rb.size:
+            out[b] = float(np.median(np.sort(rb)[-top:]))
+    return (np.arange(n_bins) + 0.5) * 2 * math.pi / n_bins, out
+
+
+def square_outline(side_m: float, azimuth, rotation_rad: float = 0.0):
+    """Outline radius (m) of a flat square of side ``side_m`` centred on the axis, its
+    edges at ``rotation_rad`` to x: s/2 / max(|cos|, |sin|) of the azimuth to its edge."""
+    a = np.asarray(azimuth) - rotation_rad
+    return 0.5 * side_m / np.maximum(np.abs(np.cos(a)), np.abs(np.sin(a)))
+
+
+def draw_in(points, side_m: float, n_bins: int = 72, rotation_rad: float = 0.0,
+            top: int = 5):
+    """(azimuth (n,) rad, draw-in (n,) m): flat outline minus formed outline per bin."""
+    az, r = outline_by_azimuth(points, n_bins, top)
+    fine = np.linspace(0, 2 * math.pi, 64 * n_bins, endpoint=False)
+    flat = square_outline(side_m, fine, rotation_rad).reshape(n_bins, 64).max(axis=1)
+    return az, flat - r
