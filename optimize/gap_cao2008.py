@@ -87,10 +87,10 @@ def diagnose_labs(out: str | Path | None = None) -> dict:
                      "calibrated_on": "median of the labs, 2-40 deg", **cal},
            "labs": labs, "seconds": time.perf_counter() - t0}
     if out is not None:
-        from jaxtex.gap.case import _finite
+        from jaxtex.gap.case import json_safe
 
         Path(out).parent.mkdir(parents=True, exist_ok=True)
-        Path(out).write_text(json.dumps(_finite(res), indent=1))
+        Path(out).write_text(json.dumps(json_safe(res), indent=1))
     return res
 
 

@@ -72,19 +72,20 @@ def load_shear_case(path):
     return case, nominal_frame_scene(case), data
 
 
-def holdout_entry(diag, other_path) -> dict:
-    """Gap on another case before and after the effect fitted on the main case."""
-    from jaxtex.gap.shear import _rms, apply_fit, predict
+def holdout_entry(diag, other) -> dict:
+    """Gap on another case (``other``: (case, scene, data) of :func:`load_shear_case`)
+    before and after the effect fitted on the main case, its parameters unchanged."""
+    from jaxtex.gap.shear import apply_fit, predict, rms_gap
 
-    case, scene, data = load_shear_case(other_path)
-    before = _rms(data, np.asarray(predict(scene, data)))
+    case, scene, data = other
+    before = rms_gap(data, np.asarray(predict(scene, data)))
     best = diag.best()
     if best is None:
         after = before
     else:
         fmax = float(np.max(np.abs(diag.data.value[diag.data.mask])))
-        after = _rms(data, np.asarray(predict(apply_fit(scene, best.effect, best.z, fmax),
-                                              data)))
+        after = rms_gap(data, np.asarray(predict(apply_fit(scene, best.effect, best.z, fmax),
+                                                 data)))
     return {"case": case.name, "gap_nominal": before, "gap_with_effect": after}
 
 
@@ -99,12 +100,12 @@ def simulated_csv(path: Path, scene, data, curve_on_grid) -> None:
     write_shear_csv(path, d, np.asarray(curve_on_grid)[m])
 
 
-def _finite(obj):
+def json_safe(obj):
     """JSON-safe copy: non-finite floats become None (JSON has no inf or NaN)."""
     if isinstance(obj, dict):
-        return {k: _finite(v) for k, v in obj.items()}
+        return {k: json_safe(v) for k, v in obj.items()}
     if isinstance(obj, list):
-        return [_finite(v) for v in obj]
+        return [json_safe(v) for v in obj]
     if isinstance(obj, float) and not math.isfinite(obj):
         return None
     return obj
@@ -118,15 +119,13 @@ def run_gap(case_path, out, *, holdout=(), plot: bool = True, log=None) -> dict:
     say = log or (lambda s: None)
     out = Path(out)
     case, scene, data = load_shear_case(case_path)
-    others = [load_shear_case(h)[0] for h in holdout]  # validate every input first
+    others = [load_shear_case(h) for h in holdout]  # every input validated before work
     say(f"gap: {case.name}: {int(data.mask.sum())} bins, noise {data.noise:.3g} N")
     diag = diagnose_shear(scene, data)
     rep = diag.report()
     best = diag.best()
     rep["simulated"] = {"nominal": "nominal.csv", "best": "best.csv" if best else None}
-    rep["holdout"] = [holdout_entry(diag, h) for h in holdout]
-    if len(others) != len(rep["holdout"]):
-        raise JaxtexError("holdout cases and entries differ")  # pragma: no cover
+    rep["holdout"] = [holdout_entry(diag, o) for o in others]
     rep["nominal_model"] = {"frame_side_m": case.frame.side,
                             "fabric_side_m": case.frame.fabric_side,
                             "shear_law": (f"unit cell of preset {case.fabric.preset}"
@@ -135,7 +134,7 @@ def run_gap(case_path, out, *, holdout=(), plot: bool = True, log=None) -> dict:
                             "spread_ensemble": {"members": int(diag.spread_curves.shape[0]),
                                                 "yarn_angle_sd_deg": 0.5},
                             "noise_N": data.noise}
-    rep = _finite(rep)
+    rep = json_safe(rep)
     out.parent.mkdir(parents=True, exist_ok=True)
     simulated_csv(out.parent / "nominal.csv", scene, data, diag.nominal)
     if best is not None:

@@ -331,14 +331,15 @@ def fit_effect(name: str, scene: ShearFrameScene, data: ShearData, Lw: np.ndarra
     if name == "clamp_slip":
         unc = {"force_limit": float(unc["force_limit_rel"] * math.exp(zd["force_limit_rel"])
                                     * fmax)}
-    g_nom = _rms(data, y_nom)
-    g_fit = _rms(data, curve)
+    g_nom = rms_gap(data, y_nom)
+    g_fit = rms_gap(data, curve)
     return Fit(name, zd, effect_params(name, zd, fmax), curve, float(chi2), g_fit,
                (g_nom - g_fit) / g_nom if g_nom > 0 else 0.0, float(evidence),
                is_identifiable(moved, occ), unc, moved)
 
 
-def _rms(data: ShearData, curve) -> float:
+def rms_gap(data: ShearData, curve) -> float:
+    """The gap measure: rms of measured minus ``curve`` over the measured bins."""
     m = np.asarray(data.mask)
     r = (data.value - np.asarray(curve))[m]
     return float(np.sqrt(np.mean(r * r)))
@@ -423,7 +424,7 @@ def diagnose_shear(scene: ShearFrameScene, data: ShearData, *, effects=None,
         if tied:
             sep = separating_band(data, C, ok[0], next(f for f in ok if f.effect == tied[0]))
     spread = float(np.sqrt(np.mean(np.diag(C)[m])))
-    return ShearDiagnosis(data.name, data, y_nom, members, _rms(data, y_nom), spread,
+    return ShearDiagnosis(data.name, data, y_nom, members, rms_gap(data, y_nom), spread,
                           band_shares(data, y_nom), fits, diagnosis, tied, sep)
 
 
