@@ -114,7 +114,7 @@ def json_safe(obj):
 def run_gap(case_path, out, *, holdout=(), plot: bool = True, log=None) -> dict:
     """Diagnose one case and write ``out`` (report.json), ``nominal.csv``, ``best.csv``
     and ``report.png`` beside it. Returns the report dict."""
-    from jaxtex.gap.shear import diagnose_shear
+    from jaxtex.gap.shear import IMPERFECTION_DEG, diagnose_shear
 
     say = log or (lambda s: None)
     out = Path(out)
@@ -132,7 +132,7 @@ def run_gap(case_path, out, *, holdout=(), plot: bool = True, log=None) -> dict:
                                           if case.fabric.preset else
                                           "a1212 without jamming"),
                             "spread_ensemble": {"members": int(diag.spread_curves.shape[0]),
-                                                "yarn_angle_sd_deg": 0.5},
+                                                "yarn_angle_sd_deg": IMPERFECTION_DEG},
                             "noise_N": data.noise}
     rep = json_safe(rep)
     out.parent.mkdir(parents=True, exist_ok=True)
