@@ -25,6 +25,9 @@ from jaxtex.scenes import drape_scene, drape_states
 
 # away-from-nominal parameters of each drape effect
 AWAY = {"tool_friction": {"mu": 0.3}, "gravity": {"g": 12.0},
+        # 5 mm on the 10 mm grid: every vertex and the far edges of its one-ring are in
+        # the band (7.07 mm < t + dhat = 7.5 mm), 132 barrier pairs act on the flat sheet
+        "self_contact": {"thickness_m": 5e-3},
         "cut_rotation": {"angle_deg": 2.0}, "placement_offset": {"dx": 1e-3, "dy": 5e-4},
         "anisotropy": {"ratio": 1.3}}
 

@@ -151,6 +151,34 @@ def test_edge_edge_energy_is_continuous_into_the_parallel_limit():
     assert abs(E[-1] - c.energy(X0)) < 1e-6 * c.energy(X0)
 
 
+# a point over a triangle, crossing edges, nearly parallel (mollified) edges
+@pytest.mark.parametrize("theta, y0", [(None, 0.0), (0.7, 0.0), (1e-3, 2e-4)])
+@pytest.mark.parametrize("rate", [0.0, 0.5])
+def test_thickness_partials_match_finite_differences(theta, y0, rate):
+    # the barrier's derivatives with respect to the thickness at fixed positions,
+    # against central differences of the energy and gradient of barriers built at t +- h
+    # (dhat moving with t at ``rate``: 0.5 is the drape's dhat = t / 2)
+    if theta is None:
+        A = np.array([[0.0, 0.0, 0.0], [0.1, 0.0, 0.0], [0.0, 0.1, 0.0]])
+        p = np.array([0.03, 0.02, T_C + 0.4 * DHAT])
+        X, tris = np.vstack([A, p, p + [1.0, 1.0, 1.0], p + [1.0, 2.0, 1.0]]), [[0, 1, 2],
+                                                                              [3, 4, 5]]
+    else:
+        X, tris = _edge_pair(theta, T_C + 0.4 * DHAT, y0), [[0, 1, 2], [3, 4, 5]]
+
+    def barrier(t):
+        return IPCSelfContact(X, tris, thickness=t, dhat=DHAT + rate * (t - T_C), kappa=3.0)
+
+    dE, dg = barrier(T_C).thickness_partials(X, rate)
+    h = 1e-6 * T_C
+    fd_E = (barrier(T_C + h).energy(X) - barrier(T_C - h).energy(X)) / (2 * h)
+    fd_g = (barrier(T_C + h).gradient(X) - barrier(T_C - h).gradient(X)) / (2 * h)
+    assert abs(fd_E) > 0 and dE == pytest.approx(fd_E, rel=1e-6)
+    np.testing.assert_allclose(dg, fd_g, atol=1e-6 * np.abs(fd_g).max())
+    # a thicker fabric pushes harder: the repulsion on the upper part grows with t
+    assert dg[3:, 2].sum() < 0
+
+
 def test_bad_input_names_the_thing():
     X = np.zeros((3, 3))
     with pytest.raises(JaxtexError, match="thickness"):

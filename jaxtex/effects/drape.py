@@ -202,8 +202,8 @@ class Anisotropy(Effect):
 
 class SelfContact(Effect):
     """Contact of the sheet with itself, parts kept ``thickness_m`` (m) apart (the IPC
-    barrier of :mod:`jaxtex.sheet.ipc_contact`; no derivative with respect to the
-    thickness); 0 = off, the nominal."""
+    barrier of :mod:`jaxtex.sheet.ipc_contact`; differentiable in the thickness through
+    the barrier's closed-form thickness partials); 0 = off, the nominal."""
 
     name = "self_contact"
     thickness_m: jax.Array

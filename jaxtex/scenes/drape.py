@@ -99,8 +99,10 @@ class SolverConstants(eqx.Module):
     quasi-static inertia per node (default 1e-2 d_max / h^2), ``gtol_N`` /
     ``gtol_path_N`` force tolerances of the final and intermediate states,
     ``penalty_smoothing_m`` contact smoothing width, ``contact_gap_m`` contact offset,
-    ``friction_eps_m`` friction regularisation slip. Finite differences of a drape must
-    reuse one scene's constants (``drape_scene(..., constants=base.constants)``).
+    ``friction_eps_m`` friction regularisation slip, ``self_contact_kappa_N_per_m`` the
+    self-contact barrier's stiffness (the sheet's largest in-plane a11 / a22). Finite
+    differences of a drape must reuse one scene's constants (``drape_scene(...,
+    constants=base.constants)``).
     """
 
     kappa_N_per_m3: Float[Array, ""]
@@ -110,6 +112,7 @@ class SolverConstants(eqx.Module):
     penalty_smoothing_m: Float[Array, ""]
     contact_gap_m: Float[Array, ""]
     friction_eps_m: Float[Array, ""]
+    self_contact_kappa_N_per_m: Float[Array, ""] | None = None
 
 
 class DrapeScene(eqx.Module):
@@ -329,9 +332,11 @@ def drape_scene(
     if self_contact_m is None or contact_gap_m is None:
         t_fab = _fabric_thickness(spec, rho) if (ph.self_contact or ph.contact_offset) else 0.0
         if self_contact_m is None:
+            # the barrier's thickness follows the yarns (its adjoint is in closed form)
             self_contact_m = t_fab if ph.self_contact else 0.0
         if contact_gap_m is None:
-            contact_gap_m = 0.5 * t_fab if ph.contact_offset else 0.0
+            # the mould offset is a solver constant: held fixed, like the penalty
+            contact_gap_m = 0.5 * jax.lax.stop_gradient(t_fab) if ph.contact_offset else 0.0
     settle = ph.settle if settle is None else bool(settle)
     relax = ph.relax if relax is None else bool(relax)
     friction_acts = not _concrete(process.tool_friction) or float(process.tool_friction) > 0
@@ -361,8 +366,10 @@ def drape_scene(
             gtol_N=jnp.asarray(gtol),
             gtol_path_N=jnp.maximum(path_gtol, gtol),
             penalty_smoothing_m=jnp.asarray(float(penalty_smoothing_m)),
-            contact_gap_m=jnp.asarray(float(contact_gap_m)),
-            friction_eps_m=jnp.asarray(float(friction_eps_m)))
+            contact_gap_m=jnp.asarray(contact_gap_m, float),
+            friction_eps_m=jnp.asarray(float(friction_eps_m)),
+            self_contact_kappa_N_per_m=jax.lax.stop_gradient(
+                jnp.max(material.A[:, [0, 1], [0, 1]])))
     fm = _fixed_mask(fixed_mask, mesh)
     shape = imperfection_field(mesh.X, 1.0, int(seed), side_m=side_m)
     return DrapeScene(
@@ -371,22 +378,23 @@ def drape_scene(
         imperfection_shape=jnp.asarray(shape), constants=constants,
         fixed_mask=None if fm is None else jnp.asarray(fm), n_steps=int(n_steps),
         quasi_static=bool(quasi_static), duration_s=float(duration_s),
-        tool_friction_term=friction_on, self_contact_m=jnp.asarray(float(self_contact_m)),
-        self_contact_term=float(self_contact_m) > 0,
+        tool_friction_term=friction_on, self_contact_m=jnp.asarray(self_contact_m, float),
+        # a traced thickness (a differentiated fabric) keeps the term its preset gave it
+        self_contact_term=float(self_contact_m) > 0 if _concrete(self_contact_m) else True,
         side_m=side_m, h_m=h, seed=int(seed), source=source, physics=ph.name,
         settle=settle, relax=relax)
 
 
-def _fabric_thickness(spec, areal_density) -> float:
+def _fabric_thickness(spec, areal_density) -> Float[Array, ""]:
     """Fabric thickness (m) for the contact offsets: from the unit cell's yarn sections
     when the fabric has them (:func:`jaxtex.scenes.physics.fabric_thickness_m`), else the
-    areal density over glass (2540 kg/m^3) at a fibre volume fraction of 0.5."""
+    areal density over glass (2540 kg/m^3) at a fibre volume fraction of 0.5.
+    Differentiable (traced under jit when the fabric is)."""
     from jaxtex.scenes.physics import fabric_thickness_m
 
-    with jax.ensure_compile_time_eval():
-        if spec is not None:
-            return float(jax.lax.stop_gradient(fabric_thickness_m(spec)))
-        return float(jnp.min(jnp.atleast_1d(areal_density))) / (2540.0 * 0.5)
+    if spec is not None:
+        return jnp.asarray(fabric_thickness_m(spec), float)
+    return jnp.min(jnp.atleast_1d(areal_density)) / (2540.0 * 0.5)
 
 
 # ----------------------------------------------------------------------------- scene -> solve
@@ -662,6 +670,11 @@ def _passes_through(x_old, x_new, sc) -> bool:
     return sc["ipc"].step_bound(x_old, x_new) < 1.0
 
 
+# the self-contact band width per unit thickness (dhat = t/2): the thickness derivative
+# of the barrier moves dhat with t at this rate
+DHAT_PER_THICKNESS = 0.5
+
+
 def _self_contact_term(X, tris, thickness_m: float, h_m: float, stiffness_N_per_m: float):
     """The drape's self-contact: the IPC barrier (:mod:`jaxtex.sheet.ipc_contact`) with
     the fabric thickness as minimum distance, active over dhat = t / 2 beyond it (layers
@@ -674,7 +687,7 @@ def _self_contact_term(X, tris, thickness_m: float, h_m: float, stiffness_N_per_
     line search then crawled (98% of the solve time)."""
     from jaxtex.sheet.ipc_contact import IPCSelfContact
 
-    dhat = 0.5 * thickness_m if thickness_m > 0 else 0.05 * h_m
+    dhat = DHAT_PER_THICKNESS * thickness_m if thickness_m > 0 else 0.05 * h_m
     return IPCSelfContact(np.asarray(X), np.asarray(tris), thickness=thickness_m, dhat=dhat,
                           kappa=stiffness_N_per_m)
 
@@ -745,7 +758,10 @@ def solve_drape(scene: DrapeScene, options: DrapeOptions | None = None) -> Drape
     self_contact = None
     if scene.self_contact_term:
         # IPC barrier with the thickness as minimum distance, as stiff as the membrane
-        a_max = float(np.max(np.asarray(params["material"].A)[:, [0, 1], [0, 1]]))
+        # (a solver constant of the scene, held fixed by finite differences)
+        kap = c.self_contact_kappa_N_per_m
+        a_max = float(np.max(np.asarray(params["material"].A)[:, [0, 1], [0, 1]])
+                      if kap is None else kap)
         t_c = float(scene.self_contact_m)
         self_contact = dict(thickness=t_c, tris=np.asarray(mesh.tris),
                             ipc=_self_contact_term(mesh.X, mesh.tris, t_c, h, a_max))
@@ -995,6 +1011,13 @@ def trajectory_adjoint(result: DrapeResult, loss_fn: Callable, params=None):
         xkm2 = X[k - 2] if k >= 2 else X[0]
         c1, c2, cp = _step_vjp(result.step_problem(k - 1), X[k], X[k - 1], xkm2, params,
                                aux_of(k), lam)
+        for term in result.host_terms:
+            # the self-contact barrier reads the thickness on the host: its mixed
+            # derivative d g / dt in closed form (IPCSelfContact.thickness_partials)
+            if hasattr(term, "thickness_partials") and term.thickness > 0:
+                _, dg_dt = term.thickness_partials(np.asarray(X[k]), DHAT_PER_THICKNESS)
+                cp = {**cp, "self_contact_m": cp["self_contact_m"]
+                      + jnp.sum(jnp.asarray(dg_dt) * lam)}
         # step 1's x_{k-2} is the start state too, but its load does not depend on it
         return c1, (c2 if k >= 2 else None), cp
 

@@ -116,9 +116,9 @@ class IPCSelfContact:
         self.n_nodes = len(X)
         self.tris = tris.astype(np.int64)
         rest = X if X.shape[1] == 3 else np.c_[X, np.zeros(len(X))]
-        faces = np.asfortranarray(tris.astype(np.int32))
-        self.edges = ip.edges(faces)
-        self.mesh = ip.CollisionMesh(np.asfortranarray(rest), self.edges, faces)
+        self.faces = np.asfortranarray(tris.astype(np.int32))
+        self.edges = ip.edges(self.faces)
+        self.mesh = ip.CollisionMesh(np.asfortranarray(rest), self.edges, self.faces)
         self.s_hat = barrier_scale(self.thickness, self.dhat)
         self.potential = ip.BarrierPotential(self.dhat, self.kappa / self.s_hat)
         self._ccd = ip.AdditiveCCD()
@@ -173,6 +173,66 @@ class IPCSelfContact:
             return sp.csc_matrix((3 * self.n_nodes, 3 * self.n_nodes))
         how = ipctk.PSDProjectionMethod.ABS if project else ipctk.PSDProjectionMethod.NONE
         return sp.csc_matrix(self.potential.hessian(c, self.mesh, x, how))
+
+    def thickness_partials(self, x, ddhat_dt: float = 0.0) -> tuple[float, np.ndarray]:
+        """Partial derivatives with respect to the thickness t at fixed positions x:
+        (dE/dt in J/m, d(dE/dx)/dt (n, 3) in N/m), for a band width dhat that moves with
+        t at the rate ``ddhat_dt`` (0: fixed dhat; 0.5 for the drape's dhat = t/2).
+
+        Per pair (ipctk's distances, weights and edge-edge mollifiers m(x), squared
+        distance D(x)): E_p = w m (kappa / s_hat) b(D - t^2, s_hat) with s_hat(t) =
+        2 t dhat + dhat^2, so with f(s, s_hat) = b / s_hat, s' = -2 t and s_hat' =
+        2 (dhat + (t + dhat) ddhat_dt):
+
+            dE_p/dt    = w kappa m (f_s s' + f_sh s_hat')
+            d g_p / dt = w kappa [(f_s s' + f_sh s_hat') grad m
+                                   + m (f_ss s' + f_ssh s_hat') grad D]
+
+        (the closed-form derivatives of the clamped log barrier; the collision set at x
+        is the one of the current t). For the adjoint of a drape with respect to the
+        thickness (:func:`jaxtex.scenes.drape.trajectory_adjoint`)."""
+        x, col = self.collisions(x)
+        dg = np.zeros((self.n_nodes, 3))
+        if len(col) == 0:
+            return 0.0, dg
+        t, dh = self.thickness, self.dhat
+        ds, dsh = -2.0 * t, 2.0 * (dh + (t + dh) * float(ddhat_dt))
+        dE = 0.0
+        for i in range(len(col)):
+            # ipctk hands out a pair as a reference into ``col``: it lives only inside
+            # the call, never beyond the collision set
+            hit = self._pair_thickness_partials(col[i], x, ds, dsh)
+            if hit is not None:
+                ids, gp, dEp = hit
+                np.add.at(dg, ids, gp.reshape(len(ids), 3))
+                dE += dEp
+        return float(dE), dg
+
+    def _pair_thickness_partials(self, p, x, ds: float, dsh: float):
+        """(vertex ids, d g_p/dt, dE_p/dt) of one pair (:meth:`thickness_partials`), or
+        None outside the band."""
+        t, sh, kap = self.thickness, self.s_hat, self.kappa
+        v = p.dof(x, self.edges, self.faces)
+        s = float(p.compute_distance(v)) - t * t
+        if not 0.0 < s < sh:
+            return None
+        lg, r = np.log(s / sh), s - sh
+        b = -r * r * lg
+        b_s = -2.0 * r * lg - r * r / s
+        b_sh = 2.0 * r * lg + r * r / sh
+        b_ss = -2.0 * lg - 4.0 * r / s + r * r / (s * s)
+        b_ssh = 2.0 * lg + 2.0 * r / sh + 2.0 * r / s
+        f_s, f_sh = b_s / sh, b_sh / sh - b / sh ** 2
+        f_ss, f_ssh = b_ss / sh, b_ssh / sh - b_s / sh ** 2
+        dfdt = f_s * ds + f_sh * dsh
+        if p.is_mollified():
+            m, gm = float(p.mollifier(v)), np.asarray(p.mollifier_gradient(v))
+        else:
+            m, gm = 1.0, 0.0
+        gp = p.weight * kap * (dfdt * gm + m * (f_ss * ds + f_ssh * dsh)
+                               * np.asarray(p.compute_distance_gradient(v)))
+        ids = [k for k in p.vertex_ids(self.edges, self.faces) if k >= 0]
+        return ids, gp, p.weight * kap * m * dfdt
 
     def min_distance(self, x) -> float:
         """Smallest distance (m) between non-adjacent primitives within the band, or inf

@@ -11,8 +11,9 @@ accumulated cotangent ``a_k = dL/dx_k``:
 
 Quasi-static steps are independent (c_k = 0). Prescribed (Dirichlet) values are treated
 as constants (not functions of params). Host terms (:mod:`jaxtex.solve.host_terms`, e.g.
-the self-contact barrier) depend on x only: they add their exact Hessian to H_k and
-nothing to the parameter or previous-state VJPs.
+the self-contact barrier) add their exact Hessian to H_k and nothing to the
+previous-state VJPs; a scene whose host term reads a parameter (the drape's self-contact
+thickness) adds that term's mixed derivative to its parameter VJP.
 """
 
 from __future__ import annotations
