@@ -131,20 +131,29 @@ def _dir() -> str | None:
 
 
 def kernel(fn):
-    """``equinox.filter_jit(fn)`` whose trace is exported to disk (module docstring)."""
+    """``equinox.filter_jit(fn)`` whose trace is exported to disk (module docstring).
+
+    ``kernel(fn).bind(free, *args, **kwargs)`` fixes every argument but the positional
+    ones numbered in ``free`` (each an array): it returns ``g(*new_free_values)``, the
+    kernel on those values and the fixed rest, with the partition, flattening and keying
+    of the arguments done once instead of at every call (a Newton solve's energy and
+    gradient: about 5 ms of Python per call on a drape's problem). The fixed arguments
+    must not be changed in place while ``g`` is used; a free value of another shape or
+    dtype than the one bound takes the full path."""
     jitted = eqx.filter_jit(fn)
     name = f"{fn.__module__}.{fn.__qualname__}"
 
-    @functools.wraps(fn)
-    def call(*args, **kwargs):
+    def resolve(args, kwargs):
+        """(the compiled callable of the array leaves, or None for the plain jit path;
+        the array leaves of (args, kwargs) in tree order)."""
         folder = _dir()
         dyn, static = eqx.partition((args, kwargs), eqx.is_array)
         leaves, treedef = jax.tree_util.tree_flatten(dyn)
         if folder is None or any(isinstance(v, jax.core.Tracer) for v in leaves):
-            return jitted(*args, **kwargs)
+            return None, leaves
         key = _key(name, (args, kwargs), leaves, treedef, static)
         if key is None:
-            return jitted(*args, **kwargs)
+            return None, leaves
         f = _LOADED.get(key)
         if f is None:
             path = os.path.join(folder, key + ".jaxexport")
@@ -173,7 +182,46 @@ def kernel(fn):
                     pass  # read-only cache or no flatbuffers: this process only
             f = jax.jit(exp.call)
             _LOADED[key] = f
-        return f(*leaves)
+        return f, leaves
+
+    @functools.wraps(fn)
+    def call(*args, **kwargs):
+        f, leaves = resolve(args, kwargs)
+        return jitted(*args, **kwargs) if f is None else f(*leaves)
+
+    def bind(free, *args, **kwargs):
+        free = tuple(int(i) for i in free)
+        for i in free:
+            if not eqx.is_array(args[i]):
+                raise TypeError(f"{name}.bind: argument {i} is free but not an array")
+
+        def full(xs):
+            a = list(args)
+            for i, v in zip(free, xs, strict=True):
+                a[i] = v
+            return call(*a, **kwargs)
+
+        f, leaves = resolve(args, kwargs)
+        if f is None:
+            return lambda *xs: full(xs)
+        # leaf index of each free argument: the leaves of (args, kwargs) are those of
+        # args[0], args[1], ... in order, then the keyword arguments'
+        counts = [sum(1 for v in jax.tree_util.tree_leaves(a) if eqx.is_array(v))
+                  for a in args]
+        pos = [sum(counts[:i]) for i in free]
+        want = [(np.shape(args[i]), np.dtype(args[i].dtype)) for i in free]
+
+        def bound(*xs):
+            flat = list(leaves)
+            for p, v, (shape, dt) in zip(pos, xs, want, strict=True):
+                if (isinstance(v, jax.core.Tracer) or np.shape(v) != shape
+                        or getattr(v, "dtype", None) != dt):
+                    return full(xs)
+                flat[p] = v
+            return f(*flat)
+
+        return bound
 
     call.plain = jitted
+    call.bind = bind
     return call

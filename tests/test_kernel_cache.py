@@ -96,3 +96,31 @@ def test_traced_calls_bypass_the_export():
     k = kernel_cache.kernel(f)
     g = jax.grad(lambda x: k(x))(0.3)  # under grad: the plain filter_jit path
     assert float(g) == pytest.approx(np.cos(0.3), rel=1e-15)
+
+
+def test_bound_kernel_is_the_kernel_with_the_fixed_arguments(tmp_path, monkeypatch):
+    # bind() must compute exactly what the full call computes (same executable, same
+    # leaves), for new values of the free argument, and fall back to the full call for
+    # a free value of another shape
+    from jaxtex import compile_cache
+
+    monkeypatch.setattr(compile_cache, "cache_dir", str(tmp_path))
+
+    def energy(p, x, scale):
+        return scale * jnp.sum(p["k"] * jnp.sin(x) ** 2) + p["c"]
+
+    k = kernel_cache.kernel(energy)
+    p = {"k": jnp.arange(1.0, 5.0), "c": jnp.asarray(0.25)}
+    x0 = jnp.zeros(4)
+    b = k.bind((1,), p, x0, 3.0)
+    rng = np.random.default_rng(1)
+    for _ in range(3):
+        x = rng.standard_normal(4)
+        assert float(b(x)) == float(k(p, jnp.asarray(x), 3.0))
+        assert float(b(x)) == pytest.approx(3.0 * np.sum(np.arange(1.0, 5.0) * np.sin(x) ** 2)
+                                            + 0.25, rel=1e-14)
+    x6 = rng.standard_normal(6)  # another shape: broadcast against p["k"] fails as in k
+    with pytest.raises(TypeError):
+        b(x6)
+    with pytest.raises(TypeError):
+        k.bind((2,), p, x0, 3.0)  # a static (non-array) argument cannot be free

@@ -210,8 +210,13 @@ def minimize(energy_fn: Problem | Callable, x0, params, *, fixed_mask=None,
         E += host_energy(host, x) if host else 0.0
         return StepResult(x, True, 0, 0.0, E, "no free DOFs", [E], [0.0])
 
+    # the kernels with everything but x bound once per solve (no per-call flattening)
+    xb = jnp.asarray(x)
+    energy_k = _energy.bind((1,), problem, xb, params, load, c, xhat)
+    energy_grad_k = _energy_grad.bind((1,), problem, xb, params, load, c, xhat)
+
     def eg(y):
-        E, g = _energy_grad(problem, jnp.asarray(y), params, load, c, xhat)
+        E, g = energy_grad_k(y)
         if host:
             return (float(E) + host_energy(host, y),
                     (np.asarray(g) + host_gradient(host, y)).reshape(-1)[free])
@@ -243,9 +248,8 @@ def minimize(energy_fn: Problem | Callable, x0, params, *, fixed_mask=None,
 
     def energy(y):
         if host:
-            return float(_energy(problem, jnp.asarray(y), params, load, c, xhat)) + \
-                host_energy(host, y)
-        return float(_energy(problem, jnp.asarray(y), params, load, c, xhat))
+            return float(energy_k(y)) + host_energy(host, y)
+        return float(energy_k(y))
 
     def free_hessian(kind):
         """(K, diagonal positions, solver) of the free-DOF Hessian of ``kind``."""

@@ -170,7 +170,8 @@ def assemble_pair_blocks(problem: Problem, pat: Pattern, x, params, load,
     """Host (P*9,) array of the summed Hessian blocks of all terms.
 
     With a ``cache`` dict (one per Newton solve: fixed params and load), the blocks of the
-    terms with ``constant_hessian`` are computed on the first call and reused.
+    terms with ``constant_hessian`` are computed on the first call and reused, and each
+    term's kernel is bound to the problem, params and load once (``kernel.bind``).
     """
     def add(a, b):
         return b if a is None else a + b
@@ -182,8 +183,16 @@ def assemble_pair_blocks(problem: Problem, pat: Pattern, x, params, load,
         if idx is None or (cached and term.constant_hessian):
             continue
         # a term that is never projected has one kernel for both Hessian kinds
-        blk = term_pair_blocks(term, x, params, load, idx, pat.n_slots,
-                               project and term.project)
+        proj = project and term.project
+        if cache is None:
+            blk = term_pair_blocks(term, x, params, load, idx, pat.n_slots, proj)
+        else:
+            # bound once per solve: only x changes between its calls
+            bkey = ("bound", id(term), proj)
+            if bkey not in cache:
+                cache[bkey] = term_pair_blocks.bind((1,), term, x, params, load, idx,
+                                                    pat.n_slots, proj)
+            blk = cache[bkey](x)
         if cache is not None and term.constant_hessian:
             const = add(const, blk)
         else:
