@@ -25,6 +25,7 @@ _SUBCOMMANDS = [
     "demo",
     "sweep",
     "ensemble",
+    "study",
     "optimize",
 ]
 

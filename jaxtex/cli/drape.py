@@ -69,6 +69,19 @@ def register(subparsers) -> None:
                               description=__doc__,
                               formatter_class=argparse.RawDescriptionHelpFormatter)
     add_scene_options(p)
+    g = p.add_argument_group("design changes of the sheet (the preprint's studies; on the "
+                             "homogenised sheet, in every element)")
+    g.add_argument("--shear-ratio", type=float, default=None,
+                   help="set a1212 = RATIO * a1111 (linear membrane shear: needs "
+                   "--physics seed or a fabric without the unit-cell shear law)")
+    g.add_argument("--anisotropy", type=float, default=None,
+                   help="a1111/a2222 times RATIO at the same geometric mean (the "
+                   "anisotropy effect)")
+    g.add_argument("--bending-scale", type=float, default=None,
+                   help="bending stiffness D times FACTOR")
+    g.add_argument("--inclusions", type=int, default=None,
+                   help="N x N stiff square inclusions (half the tile side, A and D x 10) "
+                   "in the unchanged fabric; 0 = none")
     p.add_argument("--out", default="drape_out", help="output folder (default drape_out)")
     p.add_argument("--no-vtu", action="store_true", help="skip the VTU series")
     p.add_argument("--json", action="store_true", help="print summary.json to stdout")
@@ -170,8 +183,12 @@ def run(args) -> int:
     from jaxtex.scenes.drape import DrapeOptions, drape_scene, solve_drape
 
     d = scene_inputs(args)
-    scene = drape_scene(d["fabric"], d["process"], d["mold"], **d["scene_kw"])
+    scene = design_changes(drape_scene(d["fabric"], d["process"], d["mold"],
+                                       **d["scene_kw"]), args)
     res = solve_drape(scene, DrapeOptions(progress=not args.quiet))
+    design = {k: getattr(args, k) for k in DESIGN_OPTIONS if getattr(args, k) is not None}
+    if design:
+        res.settings["design"] = design
     name = d["name"]
     summary = write_outputs(res, args.out, name=name, vtu=not args.no_vtu)
     if args.json:
@@ -185,6 +202,48 @@ def run(args) -> int:
     if res.status == "interrupted":
         return 130
     return 0 if res.completed else 1
+
+
+#: the design options of ``jaxtex drape`` (argparse names), recorded in settings.design
+DESIGN_OPTIONS = ("shear_ratio", "anisotropy", "bending_scale", "inclusions")
+#: stiffness factor and side fraction of the stiff inclusions of ``--inclusions``
+INCLUSION_STIFF_FACTOR, INCLUSION_TILE_FRACTION = 10.0, 0.5
+
+
+def design_changes(scene, args):
+    """The scene with the design options of ``jaxtex drape`` applied to its sheet
+    material (``--shear-ratio``, ``--anisotropy``, ``--bending-scale``, ``--inclusions``;
+    None = unchanged). Raises JaxtexError for a value out of range."""
+    import equinox as eqx
+
+    from jaxtex.effects.drape import Anisotropy
+    from jaxtex.scenes.drape import mosaic_material
+
+    mat = scene.material
+    for opt, v in (("--shear-ratio", args.shear_ratio), ("--anisotropy", args.anisotropy),
+                   ("--bending-scale", args.bending_scale)):
+        if v is not None and not (math.isfinite(v) and v > 0):
+            raise JaxtexError(f"{opt} must be a number > 0, got {v}")
+    if args.shear_ratio is not None:
+        if mat.shear_law is not None:
+            raise JaxtexError("--shear-ratio sets the linear membrane's a1212, but this "
+                              "drape's shear is the unit cell's finite-shear law: add "
+                              "--physics seed")
+        mat = eqx.tree_at(lambda m: m.A, mat, mat.A.at[:, 2, 2].set(
+            args.shear_ratio * mat.A[:, 0, 0]))
+    if args.bending_scale is not None:
+        mat = eqx.tree_at(lambda m: m.D, mat, mat.D * args.bending_scale)
+    if args.inclusions is not None:
+        if args.inclusions < 0:
+            raise JaxtexError(f"--inclusions must be an integer >= 0, got {args.inclusions}")
+        if args.inclusions > 0:
+            mat = mosaic_material(mat, scene.mesh, {
+                "n_tiles": args.inclusions, "tile_fraction": INCLUSION_TILE_FRACTION,
+                "stiff_factor": INCLUSION_STIFF_FACTOR, "soft_factor": 1.0})
+    scene = eqx.tree_at(lambda s: s.material, scene, mat)
+    if args.anisotropy is not None:
+        scene = Anisotropy(args.anisotropy).apply(scene)
+    return scene
 
 
 def write_outputs(res, out_dir, *, name: str = "drape", vtu: bool = True) -> dict:

@@ -40,6 +40,39 @@ def height_map_png(path, x, tris, *, title: str = "", dpi: int = 120,
     return str(path)
 
 
+def height_map_grid_png(path, panels, n_rows: int, n_cols: int, *, suptitle: str = "",
+                        dpi: int = 110) -> str:
+    """A grid of top-view height maps on one colour scale: ``panels`` a list (row-major,
+    n_rows * n_cols) of (x (n, 3) m or None, tris (m, 3), title); x, y and z in mm."""
+    plt = _plt()
+    fig, axs = plt.subplots(n_rows, n_cols, figsize=(3.0 * n_cols + 1.0, 2.9 * n_rows),
+                            squeeze=False)
+    zs = [np.asarray(p[0])[:, 2] * 1e3 for p in panels if p[0] is not None]
+    lo, hi = min(float(z.min()) for z in zs), max(float(z.max()) for z in zs)
+    tc = None
+    for k, ax in enumerate(axs.ravel()):
+        if k >= len(panels) or panels[k][0] is None:
+            ax.axis("off")
+            if k < len(panels):
+                ax.set_title(panels[k][2], fontsize=7)
+            continue
+        x, tris, title = panels[k]
+        x = np.asarray(x) * 1e3
+        tc = ax.tripcolor(x[:, 0], x[:, 1], np.asarray(tris), x[:, 2], shading="gouraud",
+                          cmap="viridis", vmin=lo, vmax=hi)
+        ax.set_aspect("equal")
+        ax.set_xticks([])
+        ax.set_yticks([])
+        ax.set_title(title, fontsize=7)
+    if tc is not None:
+        fig.colorbar(tc, ax=axs.ravel().tolist(), label="height z (mm)", shrink=0.8)
+    if suptitle:
+        fig.suptitle(suptitle, fontsize=9)
+    fig.savefig(path, dpi=dpi)
+    plt.close(fig)
+    return str(path)
+
+
 def side_view_png(path, x, *, mold=None, t: float = 1.0, title: str = "",
                   dpi: int = 120) -> str:
     """Side view: all nodes projected on the x-z plane (mm), the y ~ 0 section on top,

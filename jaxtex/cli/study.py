@@ -1,0 +1,50 @@
+"""``jaxtex study``: the preprint's design studies as ensemble grids of drapes.
+
+    jaxtex study shear --out DIR [--seeds 3] [--workers N] [drape options...]
+    jaxtex study sphere|anisotropy|bending|inclusions --out DIR ...
+
+Studies (optimize/studies.py): ``shear`` a1212/a1111 (3/1000, 1/1000, 3/10000) x cut
+angle 0/10/20/30 deg; ``anisotropy`` a1111/a2222 x 1/2/4 x cut angle; ``sphere`` a sheet
+over a rigid sphere with a1212/a1111 decreasing from 3/1000 to 1/10000; ``bending`` D x
+1/4/16/64; ``inclusions`` 0..3 x 0..3 stiff square inclusions. Sample A's sheet in the
+seed physics (the preprint's model) at 10 mm elements unless drape options say
+otherwise. Every member runs on the sweep runner (parallel, resumable) into DIR; then
+DIR/study.json (per cell: members and ensemble statistics) and DIR/study.png (the grid of
+height maps). Exit 1 if a member did not complete.
+"""
+
+from __future__ import annotations
+
+import argparse
+
+from jaxtex.cli.sweep import add_runner_options
+
+
+def register(subparsers) -> None:
+    from optimize.studies import STUDIES
+
+    p = subparsers.add_parser("study", help="the preprint's design studies as ensemble "
+                              "grids of drapes", description=__doc__, allow_abbrev=False,
+                              formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("name", choices=sorted(STUDIES), help="which study")
+    p.add_argument("--seeds", default="3", metavar="N",
+                   help="imperfection seeds per cell (default 3)")
+    add_runner_options(p)
+    # options this parser does not know go to jaxtex drape (jaxtex.cli.main)
+    p.set_defaults(func=run, pass_through=True)
+
+
+def run(args) -> int:
+    from jaxtex.cli._common import integer, print_table
+    from optimize.studies import run_study, study_table
+    from optimize.sweep import options_from_argv
+
+    options = options_from_argv(getattr(args, "extra", []) or [])
+    rep = run_study(args.name, args.out, seeds=integer("--seeds", args.seeds),
+                    options=options, workers=integer("--workers", args.workers),
+                    scheduler=args.scheduler, retry_failed=args.retry_failed,
+                    progress=not args.quiet)
+    print_table(*study_table(rep))
+    print(f"study {args.name}: {len(rep['cells'])} cells x {rep['seeds']} seeds, "
+          f"{rep['failed']} not completed -> {args.out}/study.json, study.png")
+    return 1 if rep["failed"] else 0

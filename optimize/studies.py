@@ -1,0 +1,235 @@
+"""The preprint's design studies (its Figs. 18-23) as ensemble grids of drapes.
+
+Each study is a grid of ``jaxtex drape`` design options (:data:`STUDIES`), every cell an
+ensemble of imperfection seeds, run on the sweep runner (:func:`optimize.sweep.run_sweep`:
+parallel, resumable, single-threaded workers; folders ``OUT/<cell>_seed<k>``):
+
+(a) ``shear``: a1212/a1111 (reference 3/1000, decreasing) x cut angle 0/10/20/30 deg,
+    punch and die;
+(b) ``anisotropy``: a1111/a2222 x cut angle, punch and die;
+(c) ``sphere``: a sheet pressed over a rigid sphere with decreasing a1212/a1111;
+(d) ``bending``: bending stiffness D x 1, 4, 16, 64;
+(e) ``inclusions``: 0, 1 x 1, 2 x 2, 3 x 3 stiff square inclusions (A and D x 10, half the
+    tile side) in sample A (the drape half of the preprint's study; its shear-frame half
+    is not built).
+
+The fabric is sample A's homogenised sheet in the ``seed`` physics (the preprint's model:
+the linear a1212 membrane, no gravity, no tool friction, no self-contact), so the studies
+compare with the preprint's. Per member (in the worker, :func:`member_post`): the fold
+statistics of :mod:`optimize.ensemble` plus ``fold_orientation_deg``, the orientation of
+the 4-fold (yarn-symmetric) part of the flange's height deviation: arg(c_4) / 4 folded
+into [-45, 45) deg, c_4 = sum_i A_i (delta_i - mean delta) exp(-4 i theta_i) over flange
+nodes (theta the azimuth, delta the deviation from the ideal formed surface, its
+area-weighted mean removed, A_i the nodal area).
+
+``OUT/study.json``: the study, its axes, per cell the options, the members' records and
+the statistics (n, mean, sd, se; the orientation's as a circular mean with period 90 deg);
+``OUT/study.png``: the grid of height maps (the first seed of each cell) with each cell's
+fold count and flange spectrum amplitude (ensemble means).
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+from optimize.ensemble import METRICS, member_metrics, member_spectrum, statistics
+from optimize.sweep import run_sweep, write_json_atomic
+
+#: name -> (axes: option -> values, base options, one-line description)
+STUDIES: dict[str, dict[str, Any]] = {
+    "shear": {"axes": {"shear-ratio": [3e-3, 1e-3, 3e-4], "cut-angle": [0, 10, 20, 30]},
+              "base": {"mold": "punch_die"},
+              "doc": "a1212/a1111 (reference 3/1000, decreasing) x cut angle, punch and die"},
+    "anisotropy": {"axes": {"anisotropy": [1.0, 2.0, 4.0], "cut-angle": [0, 10, 20, 30]},
+                   "base": {"mold": "punch_die"},
+                   "doc": "a1111/a2222 x cut angle, punch and die"},
+    "sphere": {"axes": {"shear-ratio": [3e-3, 1e-3, 3e-4, 1e-4]}, "base": {"mold": "sphere"},
+               "doc": "a sheet over a rigid sphere with decreasing a1212/a1111"},
+    "bending": {"axes": {"bending-scale": [1.0, 4.0, 16.0, 64.0]},
+                "base": {"mold": "punch_die"}, "doc": "bending stiffness D x factor"},
+    "inclusions": {"axes": {"inclusions": [0, 1, 2, 3]}, "base": {"mold": "punch_die"},
+                   "doc": "N x N stiff square inclusions (A, D x 10)"},
+}
+KEYS = METRICS + ("fold_orientation_deg",)
+
+
+def _error(message: str):
+    from jaxtex.errors import JaxtexError
+
+    return JaxtexError(message)
+
+
+def cells(name: str) -> list[dict]:
+    """The grid cells of study ``name``: dicts of its axis options (cartesian product, the
+    first axis slowest)."""
+    if name not in STUDIES:
+        raise _error(f"study {name!r}: expected one of {', '.join(STUDIES)}")
+    axes = STUDIES[name]["axes"]
+    return [dict(zip(axes, v, strict=True)) for v in itertools.product(*axes.values())]
+
+
+def cell_label(cell: dict) -> str:
+    """A folder-safe label of a cell, e.g. ``shear-ratio=0.001_cut-angle=10``."""
+    return "_".join(f"{k}={v:g}" if isinstance(v, float) else f"{k}={v}"
+                    for k, v in cell.items())
+
+
+def fold_orientation_deg(x, mold, node_area, t: float = 1.0) -> float:
+    """Orientation (deg, in [-45, 45)) of the 4-fold part of the flange's deviation from
+    the ideal formed surface (module docstring); nan without flange nodes."""
+    import jax.numpy as jnp
+    import numpy as np
+
+    from jaxtex.metrics.wrinkles import region_radii, surface_deviation
+
+    x = np.asarray(x)
+    r_flange = region_radii(mold)[1]
+    r = np.hypot(x[:, 0], x[:, 1])
+    sel = r > r_flange
+    if not np.any(sel):
+        return float("nan")
+    delta = np.asarray(surface_deviation(jnp.asarray(x), mold, t))[sel]
+    theta = np.arctan2(x[sel, 1], x[sel, 0])
+    w = np.asarray(node_area)[sel]
+    # the mean lift leaks into c_4 where the azimuths are unevenly sampled (the corners)
+    c4 = np.sum(w * (delta - np.sum(w * delta) / np.sum(w)) * np.exp(-4j * theta))
+    return float(((math.degrees(-np.angle(c4)) / 4.0) + 45.0) % 90.0 - 45.0)
+
+
+def member_post(folder: str, args) -> dict:
+    """Worker post-processing of one member: :func:`optimize.ensemble.member_spectrum`
+    plus :func:`fold_orientation_deg` of its final state."""
+    import numpy as np
+
+    from jaxtex.cli.drape import scene_inputs
+    from jaxtex.io.states import load_states
+    from jaxtex.scenes.drape import node_areas
+    from jaxtex.sheet.mesh import mesh_from_arrays
+
+    out = member_spectrum(folder, args)
+    st = load_states(Path(folder) / "states.npz")
+    area = np.asarray(node_areas(mesh_from_arrays(st["X"][:, :2], st["tris"].astype(int))))
+    out["fold_orientation_deg"] = fold_orientation_deg(
+        st["states"][-1], scene_inputs(args)["mold"], area, t=float(st["loads"][-1]))
+    return out
+
+
+def circular_statistics(angles_deg: Sequence[float | None], period: float = 90.0) -> dict:
+    """``{"n", "mean", "sd"}`` of angles with the given period (deg): circular mean and
+    circular standard deviation sqrt(-2 ln R) scaled to the period; None for n = 0."""
+    import numpy as np
+
+    a = np.array([float(v) for v in angles_deg if v is not None and math.isfinite(float(v))])
+    if a.size == 0:
+        return {"n": 0, "mean": None, "sd": None}
+    z = np.mean(np.exp(2j * np.pi * a / period))
+    mean = (period * np.angle(z) / (2 * np.pi) + period / 2) % period - period / 2
+    R = min(float(abs(z)), 1.0)
+    sd = period / (2 * np.pi) * math.sqrt(-2.0 * math.log(R)) if R > 0 else None
+    return {"n": int(a.size), "mean": float(mean), "sd": sd}
+
+
+def run_study(name: str, out: str | Path, *, seeds: int = 3, options: dict | None = None,
+              workers: int = 1, scheduler: str | None = None, retry_failed: bool = False,
+              progress: bool = True, plot: bool = True) -> dict:
+    """Run study ``name`` (module docstring) into ``out``: every cell of :func:`cells`
+    with ``seeds`` imperfection seeds 0..seeds-1, on top of ``options`` (``jaxtex drape``
+    options; default sample A, seed physics, 10 mm elements). Writes and returns
+    ``study.json``; ``study.png`` with ``plot``."""
+    if not isinstance(seeds, int) or seeds < 1:
+        raise _error(f"--seeds must be an integer >= 1, got {seeds!r}")
+    grid = cells(name)
+    base = {"sample": "A", "physics": "seed", "element": "10mm", "no-vtu": True,
+            **STUDIES[name]["base"], **(options or {})}
+    taken = [k for k in STUDIES[name]["axes"] if k in base or k.replace("-", "_") in base]
+    if taken or any(str(k).replace("_", "-") == "seed" for k in base):
+        raise _error(f"study {name}: --seed and its axes ({', '.join(STUDIES[name]['axes'])})"
+                     " are set per member")
+    points, names = [], []
+    for c in grid:
+        for s in range(seeds):
+            points.append({**base, **c, "seed": s})
+            names.append(f"{cell_label(c)}_seed{s}")
+    res = run_sweep(points, out, workers=workers, scheduler=scheduler, names=names,
+                    retry_failed=retry_failed, progress=progress, post=member_post)
+    rows = []
+    for i, c in enumerate(grid):
+        recs = res.records[i * seeds:(i + 1) * seeds]
+        members = []
+        for s, rec in enumerate(recs):
+            status = rec["sweep"]["status"] if rec else "not run"
+            m = {"seed": s, "folder": names[i * seeds + s], "status": status}
+            if status == "completed":
+                m.update(member_metrics(rec))
+                m["fold_orientation_deg"] = (rec.get("post") or {}).get("fold_orientation_deg")
+            members.append(m)
+        done = [m for m in members if m["status"] == "completed"]
+        st = {k: statistics([m.get(k) for m in done]) for k in METRICS}
+        st["fold_orientation_deg"] = circular_statistics(
+            [m.get("fold_orientation_deg") for m in done])
+        rows.append({"cell": c, "label": cell_label(c), "members": members,
+                     "statistics": st, "completed": len(done)})
+    report = {"study": name, "description": STUDIES[name]["doc"], "options": base,
+              "axes": STUDIES[name]["axes"], "seeds": seeds, "cells": rows,
+              "failed": len(res.failed)}
+    write_json_atomic(Path(out) / "study.json", report)
+    if plot:
+        study_figure(report, Path(out))
+    return report
+
+
+def study_figure(report: dict, out: Path) -> Path | None:
+    """``out/study.png``: the height map of the first completed member of every cell on
+    the study's grid (rows: first axis, columns: second axis; one row for one axis)."""
+    import numpy as np
+
+    from jaxtex.io.states import load_states
+    from jaxtex.plot.drape import height_map_grid_png
+
+    axes = list(report["axes"].values())
+    # a one-axis study reads left to right
+    n_rows, n_cols = (len(axes[0]), len(axes[1])) if len(axes) > 1 else (1, len(axes[0]))
+    panels = []
+    for row in report["cells"]:
+        first = next((m for m in row["members"] if m["status"] == "completed"), None)
+        st = row["statistics"]
+        title = row["label"].replace("_", ", ")
+        if first is None:
+            panels.append((None, None, title + "\n(no completed member)"))
+            continue
+        s = load_states(out / first["folder"] / "states.npz")
+        fc, amp = st["fold_count"]["mean"], st["spectrum_amplitude_flange_m"]["mean"]
+        title += f"\nfolds {fc:.1f}" + ("" if amp is None else f", flange {amp * 1e3:.1f} mm")
+        panels.append((np.asarray(s["states"][-1]), s["tris"].astype(int), title))
+    if not any(p[0] is not None for p in panels):
+        return None
+    return Path(height_map_grid_png(out / "study.png", panels, n_rows, n_cols,
+                                    suptitle=f"study {report['study']}: "
+                                    f"{report['description']} ({report['seeds']} seeds)"))
+
+
+def study_table(report: dict) -> tuple[list[str], list[list]]:
+    """Header and rows (one per cell: mean +- se of the fold count, the flange spectrum
+    amplitude (mm) and fold number, the max fold amplitude (mm), the fold orientation)."""
+    def ms(st, scale=1.0):
+        if st["mean"] is None:
+            return None
+        se = st.get("se")
+        return (f"{st['mean'] * scale:.3g}" if se is None
+                else f"{st['mean'] * scale:.3g} +- {se * scale:.2g}")
+
+    rows = []
+    for c in report["cells"]:
+        s = c["statistics"]
+        o = s["fold_orientation_deg"]
+        rows.append([c["label"], c["completed"], ms(s["fold_count"]),
+                     ms(s["spectrum_amplitude_flange_m"], 1e3),
+                     ms(s["spectrum_fold_number_flange"]),
+                     ms(s["max_fold_amplitude_m"], 1e3),
+                     None if o["mean"] is None else f"{o['mean']:.1f}"])
+    return (["cell", "n", "folds", "flange amp mm", "flange fold no.", "max amp mm",
+             "orientation deg"], rows)
