@@ -63,12 +63,24 @@ def _error(message: str):
     return JaxtexError(message)
 
 
-def cells(name: str) -> list[dict]:
-    """The grid cells of study ``name``: dicts of its axis options (cartesian product, the
-    first axis slowest)."""
+def study_axes(name: str, axes: dict | None = None) -> dict:
+    """The axes (option -> values) of study ``name``, or ``axes`` where given: values of
+    the study's own options (a subset of the grid, e.g. one shear ratio)."""
     if name not in STUDIES:
         raise _error(f"study {name!r}: expected one of {', '.join(STUDIES)}")
-    axes = STUDIES[name]["axes"]
+    own = STUDIES[name]["axes"]
+    if axes is None:
+        return dict(own)
+    extra = [k for k in axes if k not in own]
+    if extra:
+        raise _error(f"study {name}: axes {extra} are not its own ({', '.join(own)})")
+    return {**own, **{k: list(v) for k, v in axes.items()}}
+
+
+def cells(name: str, axes: dict | None = None) -> list[dict]:
+    """The grid cells of study ``name`` (on ``axes``, :func:`study_axes`): dicts of its
+    axis options (cartesian product, the first axis slowest)."""
+    axes = study_axes(name, axes)
     return [dict(zip(axes, v, strict=True)) for v in itertools.product(*axes.values())]
 
 
@@ -134,21 +146,23 @@ def circular_statistics(angles_deg: Sequence[float | None], period: float = 90.0
 
 
 def run_study(name: str, out: str | Path, *, seeds: int = 3, options: dict | None = None,
-              workers: int = 1, scheduler: str | None = None, retry_failed: bool = False,
-              progress: bool = True, plot: bool = True) -> dict:
+              axes: dict | None = None, workers: int = 1, scheduler: str | None = None,
+              retry_failed: bool = False, progress: bool = True, plot: bool = True) -> dict:
     """Run study ``name`` (module docstring) into ``out``: every cell of :func:`cells`
     with ``seeds`` imperfection seeds 0..seeds-1, on top of ``options`` (``jaxtex drape``
-    options; default sample A, seed physics, 10 mm elements). Writes and returns
+    options; default sample A, seed physics, 10 mm elements), on ``axes`` (default the
+    study's own, :func:`study_axes`). Writes and returns
     ``study.json``; ``study.png`` with ``plot``."""
     if not isinstance(seeds, int) or seeds < 1:
         raise _error(f"--seeds must be an integer >= 1, got {seeds!r}")
-    grid = cells(name)
+    axes = study_axes(name, axes)
+    grid = cells(name, axes)
     base = {"sample": "A", "physics": "seed", "element": "10mm", "no-vtu": True,
             **STUDIES[name]["base"], **(options or {})}
-    taken = [k for k in STUDIES[name]["axes"] if k in base or k.replace("-", "_") in base]
+    taken = [k for k in axes if k in base or k.replace("-", "_") in base]
     if taken or any(str(k).replace("_", "-") == "seed" for k in base):
-        raise _error(f"study {name}: --seed and its axes ({', '.join(STUDIES[name]['axes'])})"
-                     " are set per member")
+        raise _error(f"study {name}: --seed and its axes ({', '.join(axes)}) are set per "
+                     "member")
     points, names = [], []
     for c in grid:
         for s in range(seeds):
@@ -174,7 +188,7 @@ def run_study(name: str, out: str | Path, *, seeds: int = 3, options: dict | Non
         rows.append({"cell": c, "label": cell_label(c), "members": members,
                      "statistics": st, "completed": len(done)})
     report = {"study": name, "description": STUDIES[name]["doc"], "options": base,
-              "axes": STUDIES[name]["axes"], "seeds": seeds, "cells": rows,
+              "axes": axes, "seeds": seeds, "cells": rows,
               "failed": len(res.failed)}
     write_json_atomic(Path(out) / "study.json", report)
     if plot:

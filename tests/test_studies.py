@@ -27,6 +27,10 @@ def test_every_study_of_the_issue_is_a_grid():
     assert len(g) == 3 * 4 and g[0] == {"shear-ratio": 3e-3, "cut-angle": 0}
     assert g[1] == {"shear-ratio": 3e-3, "cut-angle": 10}  # first axis slowest
     assert cell_label(g[1]) == "shear-ratio=0.003_cut-angle=10"
+    sub = cells("shear", {"shear-ratio": [1e-3]})
+    assert [c["cut-angle"] for c in sub] == [0, 10, 20, 30]
+    with pytest.raises(JaxtexError, match="not its own"):
+        cells("shear", {"bending-scale": [2.0]})
     with pytest.raises(JaxtexError, match="study 'nope'"):
         cells("nope")
     with pytest.raises(JaxtexError, match="set per member"):

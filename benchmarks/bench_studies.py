@@ -1,0 +1,147 @@
+"""The preprint's design studies (`jaxtex study`, optimize/studies.py) and its published
+trends, checked on ensembles (issue 12):
+
+1. ``sphere``: lower shear stiffness lowers the fold amplitude on the sphere;
+2. ``bending``: higher bending stiffness gives fewer, larger folds (the flange spectrum's
+   fold number falls, its amplitude rises);
+3. ``shear`` at the reference a1212/a1111 = 3/1000: the cut angle turns the fold pattern
+   with the yarns (the 4-fold orientation of the flange follows the cut angle);
+4. ``inclusions``: more inclusions lead to one dominant fold (the largest fold's share of
+   the flange spectrum power rises) -- measured and reported, the direction is not
+   checked.
+
+    python benchmarks/bench_studies.py [--studies sphere,bending,shear,inclusions]
+        [--seeds 3] [--element 10mm] [--workers 1] [--runs DIR]
+
+The member drapes run (resumably) in ``--runs`` (default benchmarks/runs/studies/<name>,
+not kept in git: states and pictures of every member); each study's study.json and
+study.png are copied to benchmarks/results/studies/<name>.{json,png}, and the trend
+verdicts, with their numbers, go to benchmarks/results/studies/trends.json (each trend
+is reported whichever way it comes out: a trend is "holds" when the ensemble means move
+the published way by more than twice their combined standard error, "reversed" when they
+move the other way by as much, else "not resolved").
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import shutil
+import time
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+# the shear study at the reference ratio only: the cut-angle trend
+SUBSETS = {"shear": {"shear-ratio": [3e-3]}}
+
+
+def _stat(report, label_key, metric):
+    """[(axis value, mean, se)] of ``metric`` over the cells (first axis)."""
+    out = []
+    for c in report["cells"]:
+        st = c["statistics"][metric]
+        out.append((c["cell"][label_key], st["mean"], st.get("se") or 0.0))
+    return out
+
+
+def _verdict(a, b, sign: int) -> str:
+    """'holds' if (b - a) * sign > 2 * combined se, 'reversed' if < -2 se, else 'not
+    resolved' (a, b: (value, mean, se))."""
+    if a[1] is None or b[1] is None:
+        return "not resolved"
+    d, se = (b[1] - a[1]) * sign, math.hypot(a[2], b[2])
+    return "holds" if d > 2 * se else ("reversed" if d < -2 * se else "not resolved")
+
+
+def trends(reports: dict) -> list[dict]:
+    rows = []
+    if "sphere" in reports:
+        s = _stat(reports["sphere"], "shear-ratio", "max_fold_amplitude_m")
+        rows.append({"trend": "lower shear stiffness lowers fold amplitude on the sphere",
+                     "study": "sphere", "metric": "max_fold_amplitude_m", "by_value": s,
+                     "verdict": _verdict(s[0], s[-1], -1)})
+    if "bending" in reports:
+        r = reports["bending"]
+        n = _stat(r, "bending-scale", "spectrum_fold_number_flange")
+        a = _stat(r, "bending-scale", "spectrum_amplitude_flange_m")
+        rows.append({"trend": "higher bending stiffness gives fewer folds", "study": "bending",
+                     "metric": "spectrum_fold_number_flange", "by_value": n,
+                     "verdict": _verdict(n[0], n[-1], -1)})
+        rows.append({"trend": "higher bending stiffness gives larger folds",
+                     "study": "bending", "metric": "spectrum_amplitude_flange_m",
+                     "by_value": a, "verdict": _verdict(a[0], a[-1], +1)})
+    if "shear" in reports:
+        o = [(c["cell"]["cut-angle"], c["statistics"]["fold_orientation_deg"]["mean"],
+              c["statistics"]["fold_orientation_deg"]["sd"])
+             for c in reports["shear"]["cells"]]
+        # the turn of the pattern relative to the 0 deg cut, folded into [-45, 45)
+        turn = [(v, None if m is None or o[0][1] is None else
+                 (m - o[0][1] + 45.0) % 90.0 - 45.0, sd) for v, m, sd in o]
+        err = [abs(t - v) for v, t, _ in turn[1:] if t is not None]
+        rows.append({"trend": "the cut angle turns the fold pattern with the yarns",
+                     "study": "shear (a1212/a1111 = 3/1000)",
+                     "metric": "fold_orientation_deg relative to cut 0",
+                     "by_value": turn, "max_abs_error_deg": max(err) if err else None,
+                     "verdict": ("holds" if err and max(err) < 10.0 else "not resolved")})
+    if "inclusions" in reports:
+        a = _stat(reports["inclusions"], "inclusions", "max_fold_amplitude_m")
+        rows.append({"trend": "more inclusions lead to one dominant fold (reported: the "
+                     "largest fold amplitude by number of inclusions)",
+                     "study": "inclusions", "metric": "max_fold_amplitude_m", "by_value": a,
+                     "verdict": "reported"})
+    return rows
+
+
+def main(argv=None) -> int:
+    from optimize.studies import STUDIES, run_study, study_table
+
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--studies", default="sphere,bending,shear,inclusions")
+    ap.add_argument("--seeds", type=int, default=3)
+    ap.add_argument("--element", default="10mm")
+    ap.add_argument("--workers", type=int, default=1)
+    ap.add_argument("--runs", default=os.path.join(HERE, "runs", "studies"))
+    a = ap.parse_args(argv)
+    res_dir = os.path.join(HERE, "results", "studies")
+    os.makedirs(res_dir, exist_ok=True)
+    reports, timing = {}, {}
+    for name in a.studies.split(","):
+        if name not in STUDIES:
+            raise SystemExit(f"--studies: {name!r} is not one of {', '.join(STUDIES)}")
+        t0 = time.perf_counter()
+        rep = run_study(name, os.path.join(a.runs, name), seeds=a.seeds,
+                        options={"element": a.element}, axes=SUBSETS.get(name),
+                        workers=a.workers)
+        timing[name] = time.perf_counter() - t0
+        reports[name] = rep
+        hdr, rows = study_table(rep)
+        print(f"\nstudy {name} ({rep['seeds']} seeds, {timing[name]:.0f} s)")
+        print(" | ".join(hdr))
+        for r in rows:
+            print(" | ".join("-" if v is None else str(v) for v in r))
+        shutil.copy(os.path.join(a.runs, name, "study.json"),
+                    os.path.join(res_dir, f"{name}.json"))
+        png = os.path.join(a.runs, name, "study.png")
+        if os.path.exists(png):
+            shutil.copy(png, os.path.join(res_dir, f"{name}.png"))
+    tr = trends(reports)
+    print()
+    for t in tr:
+        print(f"{t['verdict']:>13}: {t['trend']}")
+    path = os.path.join(res_dir, "trends.json")
+    old = {}
+    if os.path.exists(path):
+        with open(path) as fh:
+            old = {t["study"] + "|" + t["metric"]: t for t in json.load(fh).get("trends", [])}
+    merged = {**old, **{t["study"] + "|" + t["metric"]: t for t in tr}}
+    with open(path, "w") as fh:
+        json.dump({"element": a.element, "seeds": a.seeds, "seconds": timing,
+                   "trends": list(merged.values()),
+                   "machine": "2-core CPU shared with other jobs (timings are loaded)"},
+                  fh, indent=1)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
