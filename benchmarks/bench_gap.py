@@ -8,6 +8,15 @@ figure per laboratory). Times are wall seconds on this machine; the per-case fig
 the diagnosis of one case (its holdout included), ensemble size 32.
 
     python benchmarks/bench_gap.py [--n 200] [--work DIR]
+
+Drape half (``--test drape``): ``jaxtex gap-selftest --test drape --n N`` (default 12)
+into ``--work`` (resumable: rerun to finish it), writes
+benchmarks/results/gap_selftest_drape.json (+ .png) with the per-case seconds (cold
+cache for the first case: its nominal ensemble of 8 drapes; later cases reuse the
+ensemble of the shared nominal setup from the solve cache), the ensemble size and the
+resolution.
+
+    python benchmarks/bench_gap.py --test drape [--n 12] --work DIR
 """
 
 from __future__ import annotations
@@ -29,7 +38,10 @@ def main(argv=None):
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--n", type=int, default=200)
     ap.add_argument("--work", default=None, help="scratch folder (default: a temp dir)")
+    ap.add_argument("--test", choices=["shear_frame", "drape"], default="shear_frame")
     args = ap.parse_args(argv)
+    if args.test == "drape":
+        return drape(args)
     from jaxtex.gap.selftest import selftest
     from optimize.gap_cao2008 import diagnose_labs
 
@@ -61,6 +73,40 @@ def main(argv=None):
               f"evidence {best['evidence']:.1f})")
     if not args.work:
         shutil.rmtree(work, ignore_errors=True)
+
+
+def drape(args):
+    """The drape self-test (module docstring)."""
+    import jax
+
+    jax.config.update("jax_enable_x64", True)
+    from jaxtex.gap import drape as gd
+    from jaxtex.gap.selftest_drape import GEN_ELEMENT_M, selftest_drape
+
+    res = os.path.join(ROOT, "benchmarks", "results")
+    work = args.work or tempfile.mkdtemp(prefix="jaxtex_gap_drape_")
+    n = 12 if args.n == 200 else args.n
+    t0 = time.perf_counter()
+    s = selftest_drape(work, n=n, seed=0, log=lambda m: print(m, flush=True))
+    s.update(wall_seconds_this_run=time.perf_counter() - t0, cpu_count=os.cpu_count(),
+             ensemble_size=gd.ENSEMBLE_SIZE, element_m=gd.ELEMENT_M,
+             generator_element_m=GEN_ELEMENT_M, physics=gd.PHYSICS,
+             fit_iterations=1, machine="2-core CPU shared with other work (loaded)")
+    with open(os.path.join(res, "gap_selftest_drape.json"), "w") as fh:
+        json.dump(s, fh, indent=1)
+    if os.path.isfile(os.path.join(work, "selftest.png")):
+        shutil.copy(os.path.join(work, "selftest.png"),
+                    os.path.join(res, "gap_selftest_drape.png"))
+    print(f"{'score':32s} {'value':>8s} target")
+    for k, target in (("top1_identifiable", ">= 0.90"), ("top2_identifiable", ">= 0.98"),
+                      ("controls_none", ">= 0.90"), ("not_identifiable_called_none", ">= 0.90"),
+                      ("median_shrink_correct", ">= 0.60"), ("holdout_reduced", ">= 0.80"),
+                      ("one_sigma_coverage", "0.60-0.75"),
+                      ("seconds_per_case_median", "<= 900"), ("seconds_per_case_max", "<= 900")):
+        v = s.get(k)
+        print(f"{k:32s} {'-' if v is None else f'{v:8.3f}':>8s} {target}")
+    print(f"{s['n_cases']} of {n} drape cases done ({s['identifiable_planted']} identifiable "
+          f"planted, {s['not_identifiable_planted']} not, {s['controls']} controls)")
 
 
 if __name__ == "__main__":

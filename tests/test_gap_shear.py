@@ -209,9 +209,10 @@ def test_cao2008_labs_through_the_api():
     assert {c["effect"] for c in rep["candidates"]} == set(SPEC_PARAMS)
 
 
-def test_cli_drape_case_is_refused_in_one_line(tmp_path, capsys):
+def test_cli_drape_case_without_its_scan_is_one_line(tmp_path, capsys):
+    # a drape case goes to the drape half (tests/test_gap_drape.py), which reads the scan
     (tmp_path / "case.toml").write_text(SPEC_EXAMPLE)
     rc = main(["gap", str(tmp_path), "--out", str(tmp_path / "o" / "r.json")])
     err = capsys.readouterr().err
-    assert rc == 2 and "shear_frame cases only" in err and err.count("\n") == 1
+    assert rc == 2 and "scan" in err and err.count("\n") == 1
     assert not (tmp_path / "o").exists()

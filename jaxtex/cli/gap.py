@@ -1,15 +1,16 @@
 """``jaxtex gap``: the sim-to-real gap diagnosis of a measurement case.
 
     jaxtex gap CASE [--holdout OTHER_CASE]... --out report.json
-    jaxtex gap-selftest [--n N] [--test shear_frame] --out DIR
+    jaxtex gap-selftest [--n N] [--test drape|shear_frame] --out DIR
 
 CASE and OTHER_CASE are case folders (or their case.toml) in the format of
 ``docs/measurement-case.md``. The report (report.json) names where the gap lies (band),
 every effect tried (fitted parameters, one-sigma uncertainty, shrink, evidence,
 identifiable), the diagnosis (or "none"), and the gap on each holdout case before and
-after the diagnosed effect; nominal.csv, best.csv and report.png are written beside it.
-A malformed case or curve: one line naming the file and what is wrong, exit 2, nothing
-written. Shear-frame cases only in this build (the drape half is not built yet).
+after the diagnosed effect; nominal.csv, best.csv (shear frame) or nominal.ply, best.ply
+(drape) and report.png are written beside it. A malformed case, curve or scan: one line
+naming the file and what is wrong, exit 2, nothing written. Drape cases run an ensemble
+of 8 nominal drapes and about 15 more solves (minutes per case, see the README).
 """
 
 from __future__ import annotations
@@ -34,9 +35,10 @@ def register(subparsers) -> None:
                               "effect (confusion matrix, shrink, holdout)",
                               description=__doc__,
                               formatter_class=argparse.RawDescriptionHelpFormatter)
-    s.add_argument("--n", type=int, default=60, help="number of cases (default 60)")
-    s.add_argument("--test", choices=["shear_frame"], default="shear_frame",
-                   help="which test (shear_frame; drape not built yet)")
+    s.add_argument("--n", type=int, default=None,
+                   help="number of cases (default 60 shear_frame, 12 drape)")
+    s.add_argument("--test", choices=["shear_frame", "drape"], default="shear_frame",
+                   help="which test (default shear_frame)")
     s.add_argument("--seed", type=int, default=0, help="generator seed (default 0)")
     s.add_argument("--out", required=True, metavar="DIR", help="output folder")
     s.add_argument("--quiet", action="store_true", help="no progress on stderr")
@@ -62,9 +64,15 @@ def run_selftest(args) -> int:
     from jaxtex.errors import JaxtexError
     from jaxtex.gap.selftest import selftest
 
-    if args.n < 1:
-        raise JaxtexError(f"--n must be >= 1, got {args.n}")
-    summary = selftest(args.out, n=args.n, seed=args.seed, log=_log(args))
+    n = args.n if args.n is not None else (12 if args.test == "drape" else 60)
+    if n < 1:
+        raise JaxtexError(f"--n must be >= 1, got {n}")
+    if args.test == "drape":
+        from jaxtex.gap.selftest_drape import selftest_drape
+
+        summary = selftest_drape(args.out, n=n, seed=args.seed, log=_log(args))
+    else:
+        summary = selftest(args.out, n=n, seed=args.seed, log=_log(args))
     print(f"self-test: {summary['n_cases']} cases; top-1 {summary['top1_identifiable']}, "
           f"controls none {summary['controls_none']}; {args.out}/selftest.json")
     return 0

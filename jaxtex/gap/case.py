@@ -64,9 +64,8 @@ def load_shear_case(path):
 
     case = read_case(path)
     if case.test != "shear_frame":
-        raise JaxtexError(f"{case.path}: test = {case.test!r}: this build of jaxtex gap "
-                          "diagnoses shear_frame cases only (the drape half needs the "
-                          "experiment physics of the drape, not built yet)")
+        raise JaxtexError(f"{case.path}: test = {case.test!r}, expected a shear_frame case "
+                          "(the main case and every holdout are of one test)")
     curve = read_case_curve(case)
     data = shear_data_from_curve(curve, case.frame.side, case.frame.fabric_side, case.name)
     return case, nominal_frame_scene(case), data
@@ -113,9 +112,15 @@ def json_safe(obj):
 
 def run_gap(case_path, out, *, holdout=(), plot: bool = True, log=None) -> dict:
     """Diagnose one case and write ``out`` (report.json), ``nominal.csv``, ``best.csv``
-    and ``report.png`` beside it. Returns the report dict."""
+    and ``report.png`` beside it (drape cases: :func:`jaxtex.gap.drape_case.
+    run_drape_gap`, PLY files). Returns the report dict."""
     from jaxtex.gap.shear import IMPERFECTION_DEG, diagnose_shear
+    from jaxtex.io.case import read_case
 
+    if read_case(case_path).test == "drape":
+        from jaxtex.gap.drape_case import run_drape_gap
+
+        return run_drape_gap(case_path, out, holdout=holdout, plot=plot, log=log)[0]
     say = log or (lambda s: None)
     out = Path(out)
     case, scene, data = load_shear_case(case_path)

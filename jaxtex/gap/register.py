@@ -13,6 +13,7 @@ the simulated nodes):
   it has weight 0: outliers drop out, holes simply have no points), times a density
   weight 1 / (number of scan points within ``density_radius_m``) so that densely scanned
   patches do not outvote sparse ones;
+* optionally no rotation about the z axis (``fix_axis_rotation``);
 * the linearised 6x6 least-squares step in (rotation vector w, translation d), rows
   [(p' x n)^T, n^T]; the accumulated correction is limited to ``max_rotation_deg`` and
   ``max_translation_m`` (defaults 2x what the spec says a scan may carry), and a result
@@ -53,13 +54,17 @@ class Registration:
         return math.degrees(math.acos(min(1.0, max(-1.0, c))))
 
 
-def _rotvec_matrix(w) -> np.ndarray:
+def rotation_matrix(w) -> np.ndarray:
+    """The rotation (3, 3) of rotation vector ``w`` (3,) rad (Rodrigues)."""
     th = float(np.linalg.norm(w))
     if th < 1e-15:
         return np.eye(3)
     k = np.asarray(w) / th
     K = np.array([[0, -k[2], k[1]], [k[2], 0, -k[0]], [-k[1], k[0], 0]])
     return np.eye(3) + math.sin(th) * K + (1 - math.cos(th)) * K @ K
+
+
+_rotvec_matrix = rotation_matrix
 
 
 def _matrix_rotvec(R) -> np.ndarray:
@@ -72,10 +77,13 @@ def _matrix_rotvec(R) -> np.ndarray:
 
 def register_scan(scan, ref_points, ref_normals, *, max_rotation_deg: float = 1.0,
                   max_translation_m: float = 2e-3, density_radius_m: float = 5e-3,
-                  iterations: int = 50, tol: float = 1e-9) -> Registration:
+                  iterations: int = 50, tol: float = 1e-9,
+                  fix_axis_rotation: bool = False) -> Registration:
     """Point-to-plane ICP with Tukey weights and density weighting (module docstring).
 
-    ``scan`` (m, 3), ``ref_points`` (n, 3), ``ref_normals`` (n, 3) unit, all in m."""
+    ``scan`` (m, 3), ``ref_points`` (n, 3), ``ref_normals`` (n, 3) unit, all in m.
+    ``fix_axis_rotation``: no rotation about the mould (z) axis (an axisymmetric mould
+    gives the scan no azimuth reference)."""
     from scipy.spatial import cKDTree
 
     P = np.asarray(scan, float)
@@ -101,6 +109,8 @@ def register_scan(scan, ref_points, ref_normals, *, max_rotation_deg: float = 1.
         inl = np.abs(u) < 1.0
         w = np.where(inl, (1.0 - u**2) ** 2, 0.0) * w_density
         J = np.concatenate([np.cross(Pm, n), n], axis=1)  # d r / d(w, d)
+        if fix_axis_rotation:
+            J[:, 2] = 0.0
         A = (J * w[:, None]).T @ J
         b = -(J * w[:, None]).T @ r
         step = np.linalg.lstsq(A + 1e-12 * np.trace(A) * np.eye(6), b, rcond=None)[0]

@@ -263,10 +263,11 @@ def selftest(out, *, n: int = 60, seed: int = 0, log=None) -> dict:
     return summary
 
 
-def score(rows) -> dict:
-    """The self-test scores of (truth, report) pairs (module docstring)."""
-    cols = list(EFFECTS)
-    labels = ["none"] + [f"{e} ({tag})" for e in EFFECTS[1:] for tag in ("identifiable",
+def score(rows, effects=EFFECTS) -> dict:
+    """The self-test scores of (truth, report) pairs (module docstring); ``effects`` the
+    planted-effect vocabulary, "none" first."""
+    cols = list(effects)
+    labels = ["none"] + [f"{e} ({tag})" for e in effects[1:] for tag in ("identifiable",
                                                                          "not identifiable")]
     matrix = {lab: dict.fromkeys(cols, 0) for lab in labels}
     top1 = top2 = n_id = ctrl = ctrl_none = n_nid = nid_none = 0

@@ -78,3 +78,55 @@ def plot_selftest(summary: dict, path):
                  f"{pct('top2_identifiable')}, controls none {pct('controls_none')}, "
                  f"holdout reduced {pct('holdout_reduced')}", fontsize=8)
     return style.save(fig, path)
+
+
+def _height_residual(scan_pts, state):
+    """Height (m) of each scan point above the simulated surface at the nearest
+    simulated point in plan (a top-view residual; no mesh correspondence)."""
+    from scipy.spatial import cKDTree
+
+    from jaxtex.gap.drape_features import mesh_cloud
+
+    c = mesh_cloud(*state, spacing_m=3e-3)
+    _, j = cKDTree(c.points[:, :2]).query(scan_pts[:, :2])
+    return scan_pts[:, 2] - c.points[j, 2]
+
+
+def plot_drape_gap(diag, meas, path):
+    """Top views of the scan coloured by its height above the simulated surface, before
+    (nominal, the measurement's branch) and after (the diagnosed effect), with the
+    region boundaries (pole / wall / flange circles) and the flange fold numbers.
+    Writes ``path``."""
+    import math
+
+    from jaxtex.gap.drape import branch_label
+
+    pts = meas.points[:: max(1, len(meas.points) // 30000)]
+    best = diag.best()
+    panels = [("nominal", diag.nominal_state, diag.centre)]
+    if best is not None and best.state is not None:
+        panels.append((f"with {best.effect}", best.state, diag.centre + best.shift))
+    fig = style.new_figure(4.6 * len(panels) + 0.8, 4.4)
+    axes = np.atleast_1d(fig.subplots(1, len(panels)))
+    res = [_height_residual(pts, st) for _, st, _ in panels]
+    lim = max(1e-3, float(np.percentile(np.abs(np.concatenate(res)), 98)))
+    full = np.full(len(diag.layout.block), np.nan)
+    v = diag.spread.valid
+    for ax, (label, _st, f), r in zip(axes, panels, res, strict=True):
+        sc = ax.scatter(1e3 * pts[:, 0], 1e3 * pts[:, 1], c=1e3 * r, s=0.3, cmap="RdBu_r",
+                        vmin=-1e3 * lim, vmax=1e3 * lim, rasterized=True)
+        t = np.linspace(0, 2 * math.pi, 200)
+        for rr in (diag.grid.r_pole_m, diag.grid.r_flange_m):
+            ax.plot(1e3 * rr * np.cos(t), 1e3 * rr * np.sin(t), "k--", lw=0.7)
+        ff = full.copy()
+        ff[v] = f
+        ax.set_title(f"{label}: flange folds sim {branch_label(ff, diag.layout)}, scan "
+                     f"{branch_label(diag.y, diag.layout)}", fontsize=8)
+        ax.set_aspect("equal")
+        ax.set_xlabel("x (mm)")
+        ax.set_ylabel("y (mm)")
+    fig.colorbar(sc, ax=list(axes), label="scan height above simulation (mm)", shrink=0.8)
+    fig.suptitle(f"{diag.name}: diagnosis {diag.diagnosis}; feature gap "
+                 f"{1e3 * diag.gap_nominal:.2f} mm (spread {1e3 * diag.spread_m:.2f} mm)",
+                 fontsize=9)
+    return style.save(fig, path)

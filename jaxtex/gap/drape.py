@@ -1,0 +1,583 @@
+r"""Sim-to-real gap diagnosis of a drape scan.
+
+Given the nominal model of a drape test (:class:`DrapeModel`) and a scan, say how far
+simulation and measurement differ, in which region, which effect of
+:mod:`jaxtex.effects.drape` explains it with which parameters, and how sure that is.
+Everything is judged on the fold-phase-robust features of :mod:`jaxtex.gap.drape_features`
+(draw-in by azimuth, ring heights, fold amplitude / number / low-order spectrum by ring).
+
+**Nominal model** (:class:`DrapeModel`): the case's fabric entries, mould, specimen and
+``[process]`` (gravity, tool friction; absent = 0) on the "seed" physics preset
+(no self-contact, linear a1212, contact at the mid-surface) at :data:`ELEMENT_M`
+(10 mm) -- an assumption forced by speed: the experiment preset costs ~10x per drape on
+this CPU. Imperfection :data:`IMPERFECTION_M` (0.2 mm), 5 load steps.
+
+**Spread** (robust, with branches): :data:`ENSEMBLE_SIZE` nominal drapes that differ only
+in the imperfection seed. Per feature the centre is the members' median and the scale
+1.4826 MAD (a single odd fold branch does not widen it), floored by the model's
+resolution :data:`FLOOR` (0.5 mm for lengths, 0.5 folds per turn: what a 10 mm mesh
+resolves; an assumption, stated), plus the scan's own feature noise
+(:func:`jaxtex.gap.scan.feature_noise`) and the azimuth that the registration cannot fix
+(0.5 deg uniform, sd 0.29 deg, as a rank-one term from rotating the nominal cloud).
+Correlations: the members' correlation of their Huber-clipped (3 scales) standardised
+deviations, shrunk half-way to the identity (8 members cannot estimate more). The
+covariance is calibrated on the ensemble: scaled by max(1, median member chi2 / n)
+so that a nominal member reads as nominal. ``spread`` is sqrt(mean diag C) over the
+length features (m).
+
+**Branches**: members are labelled by their flange fold number (the median over the
+flange rings, rounded; the wall's where the flange has no ring); the nominal model is
+the mixture of the branches, each centred on its members' median:
+chi2_nom = min_b [chi2(y - c_b) + 2 ln(K / n_b)] (a branch that one seed in K reaches
+costs 2 ln K). The measurement sits on the branch of the
+minimum (reported as ``branch``), and every effect is fitted around that branch's centre,
+its shift computed at that branch's member nearest to the scan (common random numbers:
+the same imperfection with and without the effect). So a minority branch neither
+widens the spread for every effect nor passes for an effect.
+
+**Screening and fits** (finite differences across solves, not the adjoint): each effect
+is solved once per parameter at a trial value (:data:`TRIAL`; ``cut_rotation`` 1 deg,
+``placement_offset`` 3 mm, which also screens effects whose first derivative of a ring
+average vanishes by symmetry), giving the secant sensitivity; then Gauss-Newton in the
+effect's dimensionless scale z = (p - p_nominal) / scale (box-clipped to :data:`PRIOR`)
+with Broyden updates of the sensitivity after each new solve, ``iterations`` solves per
+effect (default 2). An effect whose trial solve and predicted Gauss-Newton step both
+gain less than 1 nat is screened out (no further solves). The fitted point is the
+solved point of least chi2 (its gap is a real simulation, not an extrapolation).
+
+**Evidence, identifiable, diagnosis, uncertainty**: the rules of the shear half
+(:mod:`jaxtex.gap.shear`): Laplace evidence (chi2_nom - chi2_fit) / 2 - ln(V / V_post)
+with the last secant Jacobian, identifiable when the fitted shift's noise-free evidence
+exceeds 3 nats, diagnosis the best identifiable candidate above 3 nats that shrinks the
+gap, ``"none"`` when the nominal chi2 is within its 99 % point; ties within 2 nats with a
+separating measurement (the feature block and region where the two fitted shifts differ
+most, in spreads); one-sigma uncertainty from (J^T J)^-1 inflated by chi2_fit / (n - k).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+
+from jaxtex.effects.drape import DRAPE_EFFECTS
+from jaxtex.errors import JaxtexError
+from jaxtex.gap.drape_features import (
+    BLOCKS,
+    Cloud,
+    FeatureGrid,
+    FeatureLayout,
+    drape_features,
+    feature_grid,
+    feature_layout,
+    feature_vector,
+    mesh_cloud,
+)
+from jaxtex.gap.shear import EVIDENCE_THRESHOLD, TIE_NATS, is_identifiable, occam
+from jaxtex.metrics.outline import outline_by_azimuth
+
+ELEMENT_M = 0.01
+ENSEMBLE_SIZE = 8
+IMPERFECTION_M = 2e-4
+PHYSICS = "seed"
+FLOOR = {"m": 5e-4, "folds per turn": 0.5}
+SHRINK = 0.5
+AZIMUTH_SD_DEG = 0.5 / math.sqrt(3.0)
+EFFECTS = ("tool_friction", "gravity", "cut_rotation", "placement_offset", "anisotropy")
+# uniform prior ranges (parameter units) and trial deviations from the nominal
+PRIOR = {"tool_friction": {"mu": (0.0, 0.6)}, "gravity": {"g": (0.0, 12.0)},
+         "cut_rotation": {"angle_deg": (-10.0, 10.0)},
+         "placement_offset": {"dx": (-0.01, 0.01), "dy": (-0.01, 0.01)},
+         "anisotropy": {"ratio": (0.5, 2.0)}}
+TRIAL = {"tool_friction": {"mu": 0.2}, "gravity": {"g": 9.81},
+         "cut_rotation": {"angle_deg": 1.0}, "placement_offset": {"dx": 3e-3, "dy": 3e-3},
+         "anisotropy": {"ratio": 0.25}}
+
+
+# ----------------------------------------------------------------- the nominal model
+
+
+@dataclasses.dataclass
+class DrapeModel:
+    """The nominal drape of a case (module docstring); solves are memoised in memory and,
+    with ``cache_dir``, on disk (keyed by every input of the solve)."""
+
+    fabric: dict
+    mold_dims: tuple  # punch_radius, die_radius, die_fillet, stroke, blank_holder_pressure
+    side_m: float
+    cut_angle_deg: float = 0.0
+    gravity: float = 0.0
+    tool_friction: float = 0.0
+    element_m: float = ELEMENT_M
+    physics: str = PHYSICS
+    imperfection_m: float = IMPERFECTION_M
+    n_steps: int = 5
+    mesh_pattern: str = "diagonal"
+    cache_dir: str | None = None
+    solves: int = 0
+    solve_seconds: float = 0.0
+
+    def __post_init__(self):
+        self._memo = {}
+
+    @property
+    def mold(self):
+        from jaxtex.mold import punch_die
+
+        return punch_die(*self.mold_dims)
+
+    def nominal_params(self, effect: str) -> dict:
+        if effect == "tool_friction":
+            return {"mu": self.tool_friction}
+        if effect == "gravity":
+            return {"g": self.gravity}
+        if effect == "anisotropy":
+            return {"ratio": 1.0}
+        return {k: 0.0 for k in PRIOR[effect]}
+
+    def scene(self, seed: int, effect: str | None = None, params: dict | None = None):
+        """The drape scene of imperfection ``seed`` with ``effect`` at ``params``."""
+        from jaxtex.scenes import Process
+        from jaxtex.scenes.drape import drape_scene
+
+        mold = self.mold
+        proc = Process(cut_angle_deg=self.cut_angle_deg, gravity_m_per_s2=self.gravity,
+                       tool_friction=self.tool_friction, stroke_m=mold.stroke,
+                       blank_holder_pressure_Pa=float(self.mold_dims[4]))
+        sc = drape_scene(self.fabric, proc, mold, side_m=self.side_m,
+                         element_m=self.element_m, imperfection_m=self.imperfection_m,
+                         seed=int(seed), n_steps=self.n_steps, physics=self.physics,
+                         mesh_pattern=self.mesh_pattern)
+        if effect is not None:
+            sc = DRAPE_EFFECTS[effect]().with_params(**params).apply(sc)
+        return sc
+
+    def key(self, seed, effect, params) -> str:
+        d = dataclasses.asdict(self)
+        for k in ("cache_dir", "solves", "solve_seconds"):
+            d.pop(k)
+        d.update(seed=int(seed), effect=effect,
+                 params={k: round(float(v), 12) for k, v in (params or {}).items()})
+        return hashlib.sha1(json.dumps(d, sort_keys=True, default=float).encode()
+                            ).hexdigest()[:20]
+
+    def solve(self, seed: int, effect: str | None = None, params: dict | None = None):
+        """(final state (n, 3) m, triangles (t, 3)) or None if the solve failed."""
+        import time
+
+        from jaxtex.scenes.drape import DrapeOptions, solve_drape
+
+        if effect is not None and all(abs(float(params[k]) - v) < 1e-15 for k, v in
+                                      self.nominal_params(effect).items()):
+            effect, params = None, None
+        k = self.key(seed, effect, params)
+        if k in self._memo:
+            return self._memo[k]
+        path = Path(self.cache_dir) / f"{k}.npz" if self.cache_dir else None
+        if path is not None and path.is_file():
+            z = np.load(path)
+            out = None if z["x"].size == 0 else (z["x"], z["tris"])
+            self._memo[k] = out
+            return out
+        t0 = time.perf_counter()
+        sc = self.scene(seed, effect, params)
+        try:
+            res = solve_drape(sc, DrapeOptions(progress=False, keep_lagged=False))
+            out = (np.asarray(res.final), np.asarray(sc.mesh.tris)) if res.completed else None
+        except JaxtexError:
+            out = None
+        self.solves += 1
+        self.solve_seconds += time.perf_counter() - t0
+        self._memo[k] = out
+        if path is not None:
+            path.parent.mkdir(parents=True, exist_ok=True)
+            tmp = path.with_suffix(".tmp.npz")
+            np.savez(tmp, x=np.zeros(0) if out is None else out[0],
+                     tris=np.zeros(0, int) if out is None else out[1])
+            tmp.replace(path)
+        return out
+
+
+def model_of_case(case, *, element_m: float = ELEMENT_M, cache_dir=None) -> DrapeModel:
+    """The nominal :class:`DrapeModel` of a drape case (:class:`~jaxtex.io.case.
+    MeasurementCase`); the element is capped at punch_radius / 10."""
+    m = case.mold
+    return DrapeModel(fabric=case.fabric.as_dict(),
+                      mold_dims=(m.punch_radius, m.die_radius, m.die_fillet, m.stroke,
+                                 m.blank_holder_pressure),
+                      side_m=case.side, cut_angle_deg=case.cut_angle_deg,
+                      gravity=case.process.gravity, tool_friction=case.process.tool_friction,
+                      element_m=min(element_m, m.punch_radius / 10.0), cache_dir=cache_dir)
+
+
+# ----------------------------------------------------------------- spread
+
+
+@dataclasses.dataclass
+class Spread:
+    """The nominal ensemble and its robust covariance on the valid features."""
+
+    seeds: list
+    members: np.ndarray       # (K, n) features
+    valid: np.ndarray         # (n,) bool
+    C: np.ndarray             # (v, v) on the valid features
+    L: np.ndarray             # Cholesky factor of C
+    labels: list              # branch label per member
+    calibration: float
+
+
+def _rot_plan(points, deg):
+    a = math.radians(deg)
+    c, s = math.cos(a), math.sin(a)
+    p = np.array(points, float)
+    p[:, :2] = p[:, :2] @ np.array([[c, s], [-s, c]])
+    return p
+
+
+def branch_label(f: np.ndarray, layout: FeatureLayout) -> int | None:
+    """The flange fold number (median over the flange rings, rounded; the wall's where
+    no flange ring has data) of features ``f``."""
+    blk, reg = np.array(layout.block), np.array(layout.region)
+    v = f[(blk == "fold_number") & (reg == "flange")]
+    if not np.isfinite(v).any():
+        v = f[(blk == "fold_number") & (reg == "wall")]
+    v = v[np.isfinite(v)]
+    return int(round(float(np.median(v)))) if v.size else None
+
+
+def build_spread(members: np.ndarray, y: np.ndarray, layout: FeatureLayout,
+                 noise_var: dict, rot_grad: np.ndarray, seeds) -> Spread:
+    """Robust covariance (module docstring) on the features finite in ``y``, in the
+    first member and in more than half the members."""
+    K = members.shape[0]
+    fin = np.isfinite(members)
+    valid = np.isfinite(y) & fin[0] & (fin.sum(axis=0) > K // 2) & np.isfinite(rot_grad)
+    F = members[:, valid]
+    med = np.nanmedian(F, axis=0)
+    s_ens = 1.4826 * np.nanmedian(np.abs(F - med), axis=0)
+    unit = np.array(layout.unit)[valid]
+    floor = np.array([FLOOR[u] for u in unit])
+    S = np.sqrt(s_ens**2 + floor**2)
+    U = np.clip(np.nan_to_num((F - med) / S), -3.0, 3.0)
+    R = U.T @ U / max(1, K - 1)
+    d = np.sqrt(np.maximum(np.diag(R), 1e-12))
+    R = R / np.outer(d, d)
+    R = (1.0 - SHRINK) * R + SHRINK * np.eye(len(S))
+    nv = np.array([noise_var[b] for b in np.array(layout.block)[valid]])
+    g = rot_grad[valid] * AZIMUTH_SD_DEG
+    C = S[:, None] * R * S[None, :] + np.diag(nv) + np.outer(g, g)
+    L = np.linalg.cholesky(C)
+    chi = []
+    for i in range(K):
+        r = np.nan_to_num(F[i] - med)
+        w = np.linalg.solve(L, r)
+        chi.append(float(w @ w))
+    kappa = max(1.0, float(np.median(chi)) / max(1, valid.sum()))
+    C = C * kappa
+    labels = [branch_label(members[i], layout) for i in range(K)]
+    return Spread(list(seeds), members, valid, C, np.linalg.cholesky(C), labels, kappa)
+
+
+# ----------------------------------------------------------------- fits
+
+
+@dataclasses.dataclass
+class DrapeFit:
+    """One fitted candidate (parameter units) and the solve at its parameters."""
+
+    effect: str
+    params: dict
+    z: np.ndarray
+    shift: np.ndarray        # feature shift on the valid features
+    chi2: float
+    gap: float
+    shrink: float
+    evidence: float
+    identifiable: bool
+    uncertainty: dict
+    moved: float
+    solves: int
+    screened_out: bool
+    state: tuple | None
+    trial_moved: float
+    occam: float
+
+
+@dataclasses.dataclass
+class DrapeDiagnosis:
+    """Everything the drape report says, plus what the files and the figure need."""
+
+    name: str
+    layout: FeatureLayout
+    grid: FeatureGrid
+    spread: Spread
+    y: np.ndarray
+    centre: np.ndarray
+    gap_nominal: float
+    spread_m: float
+    where: list
+    fits: list
+    diagnosis: str
+    tied_with: list
+    separating_measurement: str | None
+    branch: dict
+    nominal_state: tuple
+    chi2_nominal: float
+    n_features: int
+
+    def best(self) -> DrapeFit | None:
+        return next((f for f in self.fits if f.effect == self.diagnosis), None)
+
+    def report(self) -> dict:
+        out = {"case": self.name, "test": "drape",
+               "metric": "rms_feature_m: rms difference of measured and simulated "
+                         "fold-phase-robust features in m (draw-in of the cut edge by "
+                         "azimuth, ring-averaged height, fold amplitude and low-order "
+                         "azimuthal spectrum by ring)",
+               "gap_nominal": self.gap_nominal, "spread": self.spread_m, "where": self.where,
+               "candidates": [{"effect": f.effect, "params": f.params, "gap": f.gap,
+                               "shrink": f.shrink, "evidence": f.evidence,
+                               "identifiable": bool(f.identifiable),
+                               "uncertainty": f.uncertainty, "solves": f.solves,
+                               "screened_out": bool(f.screened_out)} for f in self.fits],
+               "diagnosis": self.diagnosis, "branch": self.branch}
+        if self.tied_with:
+            out["tied_with"] = self.tied_with
+            out["separating_measurement"] = self.separating_measurement
+        return out
+
+
+def rms_length_gap(resid: np.ndarray, length: np.ndarray) -> float:
+    """The gap measure: rms of ``resid`` over the length (m) features ``length``."""
+    r = resid[length]
+    return float(np.sqrt(np.mean(r * r))) if r.size else 0.0
+
+
+def region_shares(resid: np.ndarray, layout: FeatureLayout, valid: np.ndarray) -> list:
+    """Shares of the squared length-feature residual by region, largest first."""
+    reg = np.array(layout.region)[valid]
+    lm = layout.length_mask[valid]
+    r2 = np.where(lm, resid**2, 0.0)
+    tot = float(r2.sum())
+    out = [{"region": g, "share": float(r2[reg == g].sum() / tot) if tot else 0.0}
+           for g in ("pole", "wall", "flange")]
+    return sorted(out, key=lambda d: -d["share"])
+
+
+def _gn(Jw, rw, lo, hi):
+    z = np.linalg.lstsq(Jw, rw, rcond=None)[0]
+    return np.clip(z, lo, hi)
+
+
+def fit_effect(name: str, model: DrapeModel, seed: int, features_of, base: np.ndarray,
+               rw: np.ndarray, L: np.ndarray, valid: np.ndarray, length: np.ndarray,
+               y: np.ndarray, centre: np.ndarray, chi2_nom: float, *,
+               iterations: int = 2) -> DrapeFit:
+    """Fit effect ``name`` (module docstring): trial solves, Gauss-Newton with Broyden
+    updates, at imperfection ``seed`` whose nominal features are ``base`` (valid ones)."""
+    keys = list(PRIOR[name])
+    nom = model.nominal_params(name)
+    sc = np.array([float(DRAPE_EFFECTS[name]().scale()[k]) for k in keys])
+    lo = np.array([PRIOR[name][k][0] - nom[k] for k in keys]) / sc
+    hi = np.array([PRIOR[name][k][1] - nom[k] for k in keys]) / sc
+    p_nom = np.array([nom[k] for k in keys])
+    solved = [(np.zeros(len(keys)), np.zeros_like(rw), None)]
+    nsolve = 0
+
+    def params_of(z):
+        return {k: float(p_nom[i] + z[i] * sc[i]) for i, k in enumerate(keys)}
+
+    def evaluate(z):
+        nonlocal nsolve
+        st = model.solve(seed, name, params_of(z))
+        nsolve += 1
+        if st is None:
+            return None
+        f = features_of(st)[valid] - base
+        w = np.linalg.solve(L, np.nan_to_num(f))
+        solved.append((np.array(z, float), w, st))
+        return w
+
+    J = np.zeros((len(rw), len(keys)))
+    trial_moved = 0.0
+    for i, k in enumerate(keys):
+        zt = np.zeros(len(keys))
+        tv = TRIAL[name][k]
+        if name == "gravity" and nom[k] > 5.0:
+            tv = -nom[k]  # a case that states gravity: the trial is without it
+        zt[i] = np.clip(tv / sc[i], lo[i], hi[i])
+        w = evaluate(zt)
+        if w is not None:
+            J[:, i] = w / zt[i]
+            trial_moved = max(trial_moved, float(w @ w))
+    chi2s = [float((rw - w) @ (rw - w)) for _, w, _ in solved]
+    z1 = _gn(J, rw, lo, hi)
+    pred = float((rw - J @ z1) @ (rw - J @ z1))
+    screened = 0.5 * (chi2_nom - min(chi2s)) < 1.0 and 0.5 * (chi2_nom - pred) < 1.0
+    if not screened:
+        for _ in range(iterations):
+            if min(np.max(np.abs(z1 - z)) for z, _, _ in solved) < 0.02 * max(
+                    1.0, float(np.max(np.abs(z1)))):
+                break
+            w = evaluate(z1)
+            if w is None:
+                break
+            dz = z1
+            J = J + np.outer(w - J @ dz, dz) / float(dz @ dz)
+            z1 = _gn(J, rw, lo, hi)
+    chi2s = [float((rw - w) @ (rw - w)) for _, w, _ in solved]
+    ib = int(np.argmin(chi2s))
+    zb, wb, st = solved[ib]
+    shift = L @ wb
+    occ = occam(name, J, lo, hi)
+    chi2 = chi2s[ib]
+    evidence = 0.5 * (chi2_nom - chi2) - occ
+    n, k = len(rw), len(keys)
+    try:
+        cov = np.linalg.inv(J.T @ J) * max(1.0, chi2 / max(1, n - k))
+        sd = np.sqrt(np.maximum(np.diag(cov), 0.0)) * sc
+    except np.linalg.LinAlgError:
+        sd = np.full(k, np.inf)
+    g_nom = rms_length_gap(y - centre, length)
+    g_fit = rms_length_gap(y - centre - shift, length)
+    moved = float(wb @ wb)
+    return DrapeFit(name, params_of(zb), zb, shift, chi2, g_fit,
+                    (g_nom - g_fit) / g_nom if g_nom > 0 else 0.0, float(evidence),
+                    is_identifiable(moved, occ), {kk: float(sd[i]) for i, kk in
+                                                  enumerate(keys)},
+                    moved, nsolve, bool(screened), st, trial_moved, occ)
+
+
+def separating(layout: FeatureLayout, valid, L, a: DrapeFit, b: DrapeFit) -> str:
+    """In words: the feature block and region where the fitted shifts of ``a`` and
+    ``b`` differ most, in units of the per-feature spread."""
+    s = np.sqrt(np.sum(L * L, axis=1))
+    d = np.abs(a.shift - b.shift) / s
+    i = int(np.argmax(d))
+    blk = np.array(layout.block)[valid][i]
+    reg = np.array(layout.region)[valid][i]
+    rad = layout.radius_m[valid][i]
+    return (f"the {blk.replace('_', ' ')} in the {reg} (near r = {1e3 * rad:.0f} mm): "
+            f"there the fitted {a.effect} and {b.effect} differ by {d[i]:.1f} spreads; a "
+            "denser scan of that region, or a second specimen, tells them apart")
+
+
+# ----------------------------------------------------------------- diagnosis
+
+
+def features_with(grid: FeatureGrid, mold):
+    """A function (state (x, tris)) -> flat feature vector on ``grid``."""
+    def f(state):
+        return feature_vector(drape_features(mesh_cloud(*state), grid, mold))
+    return f
+
+
+def nominal_grid(model: DrapeModel, seed: int = 0):
+    """(grid, layout, the nominal state of ``seed``, its cloud): the case's feature
+    grid from the nominal drape (outline radius per azimuth bin, rings out to its
+    smallest outline radius)."""
+    st = model.solve(seed)
+    if st is None:
+        raise JaxtexError(f"the nominal drape of seed {seed} did not converge")
+    cloud = mesh_cloud(*st)
+    _, r_out = outline_by_azimuth(cloud.points, 36)
+    # rings out to the median outline radius: beyond, half the azimuths are empty
+    grid = feature_grid(model.mold, model.side_m, float(np.nanmedian(r_out)))
+    return grid, feature_layout(grid, r_out), st, cloud
+
+
+def diagnose_drape(model: DrapeModel, scan_points, *, name: str = "scan",
+                   ensemble_size: int = ENSEMBLE_SIZE, iterations: int = 2,
+                   effects=EFFECTS, log=None) -> tuple[DrapeDiagnosis, object]:
+    """Diagnose the gap between a scan (m, 3) m and the nominal ``model`` (module
+    docstring). Returns (diagnosis, the scan measurement)."""
+    from jaxtex.gap.scan import feature_noise, measure_scan
+
+    say = log or (lambda s: None)
+    mold = model.mold
+    grid, layout, st0, cloud0 = nominal_grid(model, 0)
+    feats = features_with(grid, mold)
+    seeds = list(range(ensemble_size))
+    members = []
+    for s in seeds:
+        st = model.solve(s)
+        members.append(feats(st) if st is not None else np.full(len(layout.block), np.nan))
+        say(f"gap: nominal member {s + 1}/{ensemble_size} ({model.solves} solves, "
+            f"{model.solve_seconds:.0f} s)")
+    members = np.array(members)
+    meas = measure_scan(scan_points, cloud0)
+    y = feature_vector(drape_features(meas.cloud, grid, mold))
+    noise = feature_noise(meas.points, grid, mold)
+    # the azimuth the registration does not fix: features of the rotated nominal cloud
+    fp = feature_vector(drape_features(Cloud(_rot_plan(cloud0.points, 1.0), cloud0.weight),
+                                       grid, mold))
+    fm = feature_vector(drape_features(Cloud(_rot_plan(cloud0.points, -1.0), cloud0.weight),
+                                       grid, mold))
+    sp = build_spread(members, y, layout, noise, 0.5 * (fp - fm), seeds)
+    v = sp.valid
+    length = layout.length_mask[v]
+    Fv = members[:, v]
+    # branches: the mixture's components
+    best_b = None
+    for lab in dict.fromkeys(sp.labels):  # each branch once, in order of appearance
+        idx = [i for i, b in enumerate(sp.labels) if b == lab]
+        if not idx:
+            continue
+        c = np.nanmedian(Fv[idx], axis=0)
+        w = np.linalg.solve(sp.L, np.nan_to_num(y[v] - c))
+        chi = float(w @ w) + 2.0 * math.log(ensemble_size / len(idx))
+        if best_b is None or chi < best_b[0]:
+            best_b = (chi, lab, idx, c)
+    chi2_nom, lab, idx, centre = best_b
+    near = min(idx, key=lambda i: float(np.sum(np.linalg.solve(
+        sp.L, np.nan_to_num(y[v] - Fv[i])) ** 2)))
+    seed_b = seeds[near]
+    rw = np.linalg.solve(sp.L, np.nan_to_num(y[v] - centre))
+    base = np.nan_to_num(Fv[near])
+    say(f"gap: {v.sum()} features, chi2 nominal {chi2_nom:.1f}, branch {lab} "
+        f"({len(idx)}/{ensemble_size} members), fitting at seed {seed_b}")
+    fits = []
+    for e in effects:
+        fits.append(fit_effect(e, model, seed_b, feats, base, rw, sp.L, v, length, y[v],
+                               centre, chi2_nom, iterations=iterations))
+        f = fits[-1]
+        say(f"gap: {e}: {f.params} evidence {f.evidence:.1f} shrink {f.shrink:.2f} "
+            f"({model.solves} solves, {model.solve_seconds:.0f} s)")
+    fits.sort(key=lambda f: -f.evidence)
+    n = int(v.sum())
+    beyond = chi2_nom > n + 2.33 * math.sqrt(2.0 * n)
+    ok = [f for f in fits if beyond and f.identifiable and f.evidence > EVIDENCE_THRESHOLD
+          and f.shrink > 0.0]
+    diagnosis = ok[0].effect if ok else "none"
+    tied, sep = [], None
+    if ok:
+        tied = [f.effect for f in ok[1:] if ok[0].evidence - f.evidence < TIE_NATS]
+        if tied:
+            sep = separating(layout, v, sp.L, ok[0], next(f for f in ok
+                                                          if f.effect == tied[0]))
+    spread_m = float(np.sqrt(np.mean(np.diag(sp.C)[length])))
+    branch = {"fold_number_flange": lab, "members": len(idx), "of": ensemble_size,
+              "nearest_member_seed": int(seed_b),
+              "measured_fold_number_flange": branch_label(y, layout),
+              "member_labels": sp.labels}
+    diag = DrapeDiagnosis(name, layout, grid, sp, y, centre, rms_length_gap(y[v] - centre, length),
+                          spread_m, region_shares(y[v] - centre, layout, v), fits,
+                          diagnosis, tied, sep, branch, model.solve(seed_b), chi2_nom, n)
+    return diag, meas
+
+
+def predict_shift(model: DrapeModel, effect: str, params: dict, grid, seed: int = 0):
+    """(nominal features, with-effect features) of ``model`` at ``seed`` on ``grid``."""
+    feats = features_with(grid, model.mold)
+    s0, s1 = model.solve(seed), model.solve(seed, effect, params)
+    if s0 is None or s1 is None:
+        raise JaxtexError(f"a drape of the holdout case did not converge ({effect} {params})")
+    return feats(s0), feats(s1)
+
+
+__all__ = ["BLOCKS", "DrapeDiagnosis", "DrapeFit", "DrapeModel", "diagnose_drape",
+           "model_of_case", "predict_shift"]

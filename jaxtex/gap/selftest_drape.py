@@ -1,0 +1,231 @@
+"""``jaxtex gap-selftest --test drape``: the drape diagnosis, run blind on scans with a
+hidden effect.
+
+**Generator** (no inverse crime): the measured specimen is a drape on a *finer mesh with
+another element size* (:data:`GEN_ELEMENT_M`, 8.33 mm = side / 30, against the
+diagnosis' 10 mm) and *its own imperfection seed* (1000 + case; the diagnosis' ensemble
+uses seeds 0..7), with the hidden effect applied by the effect library (the physics, not
+the discretisation). The scan is synthesised from its final surface, never from nodes:
+
+* points drawn on the formed triangles (uniform within a triangle) at an uneven density,
+  0.2-1.0 points per mm^2 of plan area following a random smooth field;
+* sensor noise along z, normal, 0.1-0.4 mm;
+* outliers 1-3 %: half spikes 3-30 mm above the surface, half stray points anywhere in the
+  scanner's box (some beyond the cut edge);
+* 2-4 holes, discs of 8-20 mm radius anywhere on the specimen (points removed);
+* a residual misregistration: a rotation of up to 0.5 deg about a random axis and a
+  translation of up to 1 mm in a random direction.
+
+**Cases** (one nominal setup, stated: a balanced fabric a1111 = a2222 = 8559 N/m, a1212 =
+311.2 N/m, a1122 = 14.2 N/m, bending 5e-6 N m, 0.08 kg/m^2; a 250 mm square at 0 deg;
+punch radius 100 mm, die 103 mm, fillet 10 mm, stroke 50 mm; no gravity, no tool friction
+stated). Hidden effect drawn in turn among ``none`` (the controls), ``tool_friction``
+(mu 0.1-0.4), ``gravity`` (9.81 m/s^2: a real specimen has its weight), ``cut_rotation``
+(1-6 deg, random sign), ``placement_offset`` (2-8 mm in a random direction) and
+``anisotropy`` (a1111/a2222 0.6-0.8 or 1.25-1.6). Each case has a sibling (same effect and
+parameters, imperfection seed 2000 + case, its own scan artefacts), its ``--holdout``.
+
+**Identifiable** (known to the generator): the planted effect's shift of the clean
+features of the generator's specimen (with minus without the effect, same seed, fine
+mesh) under the diagnosis' spread, with the Occam factor of the diagnosis' fit of that
+effect: :func:`jaxtex.gap.shear.is_identifiable`, the rule the candidates follow.
+
+**Scores**: :func:`jaxtex.gap.selftest.score` (confusion matrix, top-1/top-2, controls
+"none", non-identifiable called "none", median shrink, holdout, one-sigma coverage) into
+``DIR/selftest.json`` and ``DIR/selftest.png``. Resumable: a case folder with truth.json
+and report.json is skipped; a case being run holds a lock file with its process id (a
+second process running the same DIR skips it). Nominal solves are cached under
+``DIR/cache`` (keyed by every input of the solve: the diagnosis of one case never sees
+another case's measurement), so cases that share a nominal setup share its ensemble.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+from pathlib import Path
+
+import numpy as np
+
+EFFECTS = ("none", "tool_friction", "gravity", "cut_rotation", "placement_offset",
+           "anisotropy")
+GEN_ELEMENT_M = 0.25 / 30
+SETUP = {"fabric": {"a1111": 8559.0, "a2222": 8559.0, "a1212": 311.2, "a1122": 14.2,
+                    "bending": [5e-6, 5e-6], "areal_density": 0.08},
+         "side": 0.25, "cut_angle_deg": 0.0,
+         "mold": {"punch_radius": 0.1, "die_radius": 0.103, "die_fillet": 0.01,
+                  "stroke": 0.05}}
+
+
+def draw_effect(rng: np.random.Generator, effect: str) -> dict:
+    """Parameters (spec keys) of a planted ``effect`` (module docstring ranges)."""
+    if effect == "tool_friction":
+        return {"mu": float(rng.uniform(0.1, 0.4))}
+    if effect == "gravity":
+        return {"g": 9.81}
+    if effect == "cut_rotation":
+        return {"angle_deg": float(rng.uniform(1.0, 6.0) * rng.choice([-1, 1]))}
+    if effect == "placement_offset":
+        a, r = rng.uniform(0, 2 * math.pi), rng.uniform(2e-3, 8e-3)
+        return {"dx": float(r * math.cos(a)), "dy": float(r * math.sin(a))}
+    if effect == "anisotropy":
+        lo, hi = (0.6, 0.8) if rng.uniform() < 0.5 else (1.25, 1.6)
+        return {"ratio": float(rng.uniform(lo, hi))}
+    return {}
+
+
+def generator_model(cache_dir=None):
+    """The generator's drape model (finer mesh, other element size)."""
+    from jaxtex.gap.drape import DrapeModel
+
+    m = SETUP["mold"]
+    fab = dict(SETUP["fabric"])
+    fab["d11"], fab["d22"] = fab.pop("bending")
+    return DrapeModel(fabric=fab, mold_dims=(m["punch_radius"], m["die_radius"],
+                                             m["die_fillet"], m["stroke"], 0.0),
+                      side_m=SETUP["side"], cut_angle_deg=SETUP["cut_angle_deg"],
+                      element_m=GEN_ELEMENT_M, cache_dir=cache_dir)
+
+
+def synth_scan(state, rng: np.random.Generator) -> np.ndarray:
+    """A scan (m, 3) m of a formed surface ``state`` = (x, tris) (module docstring)."""
+    x, tris = state
+    a, b, c = x[tris[:, 0]], x[tris[:, 1]], x[tris[:, 2]]
+    e1, e2 = b - a, c - a
+    plan = 0.5 * np.abs(e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0])
+    cen = (a + b + c) / 3.0
+    k = rng.uniform(10, 40, (3, 2))
+    ph = rng.uniform(0, 2 * math.pi, 3)
+    field = np.mean([np.sin(cen[:, 0] * k[i, 0] + cen[:, 1] * k[i, 1] + ph[i])
+                     for i in range(3)], axis=0)
+    dens = 1e6 * (0.6 + 0.4 * field / max(1e-9, np.abs(field).max()))  # per m^2
+    n = rng.poisson(plan * dens)
+    t = np.repeat(np.arange(len(tris)), n)
+    u, v = rng.uniform(size=(2, len(t)))
+    flip = u + v > 1
+    u[flip], v[flip] = 1 - u[flip], 1 - v[flip]
+    p = a[t] + u[:, None] * e1[t] + v[:, None] * e2[t]
+    p[:, 2] += rng.uniform(1e-4, 4e-4) * rng.standard_normal(len(p))
+    for _ in range(int(rng.integers(2, 5))):
+        c0 = p[rng.integers(len(p)), :2]
+        p = p[np.hypot(*(p[:, :2] - c0).T) > rng.uniform(8e-3, 20e-3)]
+    n_out = int(rng.uniform(0.01, 0.03) * len(p))
+    spikes = p[rng.integers(len(p), size=n_out // 2)].copy()
+    spikes[:, 2] += rng.uniform(3e-3, 30e-3, len(spikes))
+    lo, hi = p.min(axis=0) - 0.01, p.max(axis=0) + 0.01
+    strays = rng.uniform(lo, hi, (n_out - n_out // 2, 3))
+    p = np.concatenate([p, spikes, strays])
+    from jaxtex.gap.register import rotation_matrix
+
+    axis = rng.standard_normal(3)
+    R = rotation_matrix(math.radians(rng.uniform(0, 0.5)) * axis / np.linalg.norm(axis))
+    d = rng.standard_normal(3)
+    return rng.permutation(p @ R.T + rng.uniform(0, 1e-3) * d / np.linalg.norm(d))
+
+
+def write_case(folder: Path, points, name: str) -> Path:
+    """The case folder (case.toml + scan.ply) in the public format."""
+    from jaxtex.io.ply import write_ply
+
+    folder.mkdir(parents=True, exist_ok=True)
+    f, m = SETUP["fabric"], SETUP["mold"]
+    lines = [f'name = "{name}"', 'test = "drape"', "", "[fabric]"]
+    lines += [f"{k} = {v!r}" for k, v in f.items()]
+    lines += ["", "[specimen]", f"side = {SETUP['side']!r}",
+              f"cut_angle_deg = {SETUP['cut_angle_deg']!r}", "", "[mold]",
+              'type = "punch_die"'] + [f"{k} = {v!r}" for k, v in m.items()]
+    lines += ["", "[measurement]", 'scan = "scan.ply"', ""]
+    (folder / "case.toml").write_text("\n".join(lines))
+    write_ply(folder / "scan.ply", points, dtype="float32")
+    return folder
+
+
+def _lock(folder: Path) -> bool:
+    folder.mkdir(parents=True, exist_ok=True)
+    lock = folder / ".lock"
+    if lock.is_file():
+        try:
+            os.kill(int(lock.read_text()), 0)
+            return False  # another live process runs this case
+        except (ValueError, ProcessLookupError, PermissionError):
+            pass
+    lock.write_text(str(os.getpid()))
+    return True
+
+
+def planted_identifiable(diag, gen, seed, effect, params, grid_feats) -> bool:
+    """Whether the planted effect moves the generator specimen's clean features beyond
+    the diagnosis' spread (module docstring)."""
+    from jaxtex.gap.shear import is_identifiable
+
+    if effect == "none":
+        return False
+    s0, s1 = gen.solve(seed), gen.solve(seed, effect, params)
+    if s0 is None or s1 is None:
+        return False
+    v = diag.spread.valid
+    d = np.nan_to_num(grid_feats(s1)[v] - grid_feats(s0)[v])
+    w = np.linalg.solve(diag.spread.L, d)
+    fit = next(f for f in diag.fits if f.effect == effect)
+    return is_identifiable(float(w @ w), fit.occam)
+
+
+def selftest_drape(out, *, n: int = 12, seed: int = 0, log=None, ensemble_size=None,
+                   iterations: int = 1) -> dict:
+    """Generate ``n`` drape cases and siblings under ``out``, diagnose each blind, score,
+    write ``out/selftest.json`` and ``out/selftest.png``. Returns the summary."""
+    import time
+
+    from jaxtex.gap.drape import features_with
+    from jaxtex.gap.drape_case import run_drape_gap
+    from jaxtex.gap.selftest import score
+
+    say = log or (lambda s: None)
+    out = Path(out)
+    cache = str(out / "cache")
+    gen = generator_model(cache_dir=cache)
+    rows = []
+    t_all = time.perf_counter()
+    for i in range(n):
+        folder = out / "cases" / f"case_{i:03d}"
+        truth_p, rep_p = folder / "truth.json", folder / "report.json"
+        if truth_p.is_file() and rep_p.is_file():
+            rows.append((json.loads(truth_p.read_text()), json.loads(rep_p.read_text())))
+            continue
+        if not _lock(folder):
+            say(f"selftest {i + 1}/{n}: running in another process, skipped")
+            continue
+        rng = np.random.default_rng([seed, i])
+        effect = EFFECTS[i % len(EFFECTS)]
+        params = draw_effect(rng, effect)
+        g_seed = 1000 + i
+        st = gen.solve(g_seed, effect if params else None, params or None)
+        sib = gen.solve(2000 + i, effect if params else None, params or None)
+        if st is None or sib is None:
+            say(f"selftest {i + 1}/{n}: the generator's drape did not converge, skipped")
+            continue
+        write_case(folder / "main", synth_scan(st, rng), f"selftest_drape_{i:03d}")
+        write_case(folder / "sibling", synth_scan(sib, rng), f"selftest_drape_{i:03d}_sib")
+        t0 = time.perf_counter()
+        rep, diag = run_drape_gap(folder / "main", rep_p, holdout=[folder / "sibling"],
+                                  plot=True, log=say, cache_dir=cache,
+                                  ensemble_size=ensemble_size, iterations=iterations)
+        truth = {"effect": effect, "params": params, "generator_seed": g_seed,
+                 "generator_element_m": GEN_ELEMENT_M, "seconds": time.perf_counter() - t0}
+        truth["identifiable"] = planted_identifiable(
+            diag, gen, g_seed, effect, params, features_with(diag.grid, gen.mold))
+        truth_p.write_text(json.dumps(truth, indent=1))
+        (folder / ".lock").unlink(missing_ok=True)
+        say(f"selftest {i + 1}/{n}: planted {effect} {params} (identifiable "
+            f"{truth['identifiable']}) -> {rep['diagnosis']} ({truth['seconds']:.0f} s)")
+        rows.append((truth, rep))
+    summary = score(rows, effects=EFFECTS)
+    summary.update(seconds_total=time.perf_counter() - t_all, seed=seed, test="drape",
+                   n_requested=n, generator={"element_m": GEN_ELEMENT_M, "setup": SETUP})
+    (out / "selftest.json").write_text(json.dumps(summary, indent=1))
+    if rows:
+        from jaxtex.plot.gap import plot_selftest
+
+        plot_selftest(summary, out / "selftest.png")
+    return summary

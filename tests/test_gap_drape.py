@@ -1,0 +1,204 @@
+"""The drape half of the gap diagnosis: fold-phase-robust features of point clouds
+(synthetic surfaces with known folds), the scan measurement model (registration,
+outliers), malformed drape cases, and (slow) a tiny blind diagnosis end to end."""
+
+import json
+import math
+
+import numpy as np
+import pytest
+from test_case import SPEC_EXAMPLE
+
+from jaxtex.cli import main
+from jaxtex.gap.drape_features import (
+    Cloud,
+    drape_features,
+    feature_grid,
+    mesh_cloud,
+    scan_cloud,
+)
+from jaxtex.gap.register import rotation_matrix
+from jaxtex.gap.scan import measure_scan, reject_outliers
+from jaxtex.mold import punch_die
+
+MOLD = punch_die(0.1, 0.103, 0.01, 0.05)
+R_FL = 0.113  # die radius + fillet: the flange starts here
+
+
+def _surface(x, y, n_folds=7, h=3e-3, phase=0.3, tilt=0.0):
+    """A formed shape: a bowl on the punch, a flange on the die top with n_folds
+    sinusoidal folds of amplitude h (above the die: delta = z there), and a tilt
+    (z += tilt * x, zero mean on every ring)."""
+    r = np.hypot(x, y)
+    th = np.arctan2(y, x)
+    bowl = -0.05 * np.clip(1 - (r / 0.11) ** 2, 0, None)
+    fl = np.clip((r - 0.118) / 0.004, 0, 1) * h * (1 + np.sin(n_folds * th + phase))
+    return bowl + fl + tilt * x
+
+
+def _cloud_points(rng, m, uneven=False, hole=None, tilt=0.0):
+    x = rng.uniform(-0.125, 0.125, m)
+    y = rng.uniform(-0.125, 0.125, m)
+    if uneven:  # three times as many points on the +x half
+        keep = (x > 0) | (rng.uniform(size=m) < 1 / 3)
+        x, y = x[keep], y[keep]
+    if hole is not None:
+        keep = np.hypot(x - hole[0], y - hole[1]) > hole[2]
+        x, y = x[keep], y[keep]
+    return np.stack([x, y, _surface(x, y, tilt=tilt)], axis=1)
+
+
+@pytest.fixture(scope="module")
+def grid():
+    return feature_grid(MOLD, 0.25, 0.124)
+
+
+def _flange(grid):
+    return grid.fold_radii_m > 0.122
+
+
+def test_n_folds_of_amplitude_h_read_as_n_and_h_despite_holes_and_density(grid):
+    rng = np.random.default_rng(0)
+    for n, h in ((7, 3e-3), (12, 1.5e-3)):
+        pts = _cloud_points(rng, 80000, uneven=True, hole=(0.0, -0.105, 0.012))
+        f = drape_features(scan_cloud(_flange_lift(pts, n, h)), grid, MOLD)
+        fl = _flange(grid)
+        assert np.allclose(f["fold_number"][fl], n, atol=0.15)
+        assert np.allclose(f["fold_amplitude"][fl], h, rtol=0.06)
+
+
+def _flange_lift(pts, n, h):
+    p = pts.copy()
+    p[:, 2] = _surface(p[:, 0], p[:, 1], n_folds=n, h=h)
+    return p
+
+
+def test_spectrum_features_are_rotation_invariant_draw_in_is_not(grid):
+    rng = np.random.default_rng(1)
+    pts = _cloud_points(rng, 60000)
+    a = math.radians(17.0)
+    R = np.array([[math.cos(a), -math.sin(a), 0], [math.sin(a), math.cos(a), 0], [0, 0, 1]])
+    c0 = scan_cloud(pts)
+    # the same points, turned, with the same weights (a plan grid of cells is not)
+    f0 = drape_features(c0, grid, MOLD)
+    f1 = drape_features(Cloud(pts @ R.T, c0.weight), grid, MOLD)
+    for b in ("fold_amplitude", "fold_number", "spectrum_m1", "spectrum_m2", "height"):
+        ok = np.isfinite(f0[b])
+        assert np.allclose(f0[b][ok], f1[b][ok], atol=1e-6 if b != "fold_number" else 1e-3)
+    # the square's outline turns with it: draw-in by azimuth sees a rotation
+    assert np.nanmax(np.abs(f0["draw_in"] - f1["draw_in"])) > 5e-3
+
+
+def test_uneven_density_gives_the_same_ring_profile(grid):
+    rng = np.random.default_rng(2)
+    even = drape_features(scan_cloud(_cloud_points(rng, 60000, tilt=0.02)), grid,
+                          MOLD)["height"]
+    pts = _cloud_points(rng, 90000, uneven=True, tilt=0.02)
+    uneven = drape_features(scan_cloud(pts), grid, MOLD)["height"]
+    raw = np.array([pts[np.abs(np.hypot(pts[:, 0], pts[:, 1]) - rk) < 0.005, 2].mean()
+                    for rk in grid.height_radii_m])
+    ok = np.isfinite(even)
+    err = np.abs(uneven - even)[ok]
+    # density weighting removes the bias an unweighted ring mean keeps (the denser half
+    # is the higher one: 0.5 mm at r = 60 mm)
+    assert err.max() < 1.5e-4
+    assert np.abs(raw - even)[ok].max() > 5 * err.max()
+
+
+def test_mesh_and_scan_of_one_surface_give_the_same_features(grid):
+    from jaxtex.sheet.mesh import square_mesh
+
+    mesh = square_mesh(0.25, 0.005)
+    X = np.asarray(mesh.X)
+    x = np.stack([X[:, 0], X[:, 1], _surface(X[:, 0], X[:, 1])], axis=1)
+    fm = drape_features(mesh_cloud(x, np.asarray(mesh.tris)), grid, MOLD)
+    fs = drape_features(scan_cloud(_cloud_points(np.random.default_rng(3), 80000)), grid,
+                        MOLD)
+    ok = np.isfinite(fm["height"]) & np.isfinite(fs["height"])
+    assert np.abs(fm["height"] - fs["height"])[ok].max() < 3e-4
+    fl = _flange(grid)
+    assert np.allclose(fm["fold_amplitude"][fl], fs["fold_amplitude"][fl], rtol=0.1)
+    assert np.nanmax(np.abs(fm["draw_in"] - fs["draw_in"])) < 1.5e-3
+
+
+def test_registration_recovers_a_planted_misregistration_and_drops_outliers():
+    from jaxtex.sheet.mesh import square_mesh
+
+    mesh = square_mesh(0.25, 0.005)
+    X = np.asarray(mesh.X)
+    ref = mesh_cloud(np.stack([X[:, 0], X[:, 1], _surface(X[:, 0], X[:, 1])], axis=1),
+                     np.asarray(mesh.tris))
+    rng = np.random.default_rng(4)
+    truth = _cloud_points(rng, 40000, uneven=True, hole=(0.05, 0.05, 0.02))
+    truth[:, 2] += 2e-4 * rng.standard_normal(len(truth))
+    spikes = truth[rng.integers(len(truth), size=900)].copy()
+    spikes[:, 2] += rng.uniform(3e-3, 3e-2, len(spikes))
+    # 0.5 deg about a tilted axis (no turn about z: the mould gives the scan none), 1 mm
+    R0 = rotation_matrix(math.radians(0.5) * np.array([0.6, -0.8, 0.0]))
+    t0 = np.array([6e-4, -6e-4, 5.3e-4])
+    scan = np.concatenate([truth, spikes]) @ R0.T + t0
+    keep = reject_outliers(scan)
+    assert keep[len(truth):].mean() < 0.05 and keep[:len(truth)].mean() > 0.98
+    meas = measure_scan(scan, ref)
+    back = meas.registration.apply(truth @ R0.T + t0)
+    err = np.linalg.norm(back - truth, axis=1)
+    assert np.median(err) < 1e-4 and not meas.registration.at_limit
+
+
+def _drape_case(folder, ply_bytes=None, toml=SPEC_EXAMPLE):
+    folder.mkdir(parents=True)
+    (folder / "case.toml").write_text(toml)
+    if ply_bytes is not None:
+        (folder / "scan.ply").write_bytes(ply_bytes)
+    return folder
+
+
+@pytest.mark.parametrize("bad", ["empty", "truncated", "few", "missing", "toml"])
+def test_cli_bad_drape_case_is_one_line_and_writes_nothing(tmp_path, capsys, bad):
+    from jaxtex.io.ply import write_ply
+
+    good = tmp_path / "g.ply"
+    write_ply(good, np.random.default_rng(0).uniform(size=(5000, 3)))
+    raw = good.read_bytes()
+    ply = {"empty": raw[:raw.find(b"end_header")].replace(b"5000", b"0") + b"end_header\n",
+           "truncated": raw[:len(raw) // 2], "few": None, "missing": None,
+           "toml": raw}[bad]
+    toml = SPEC_EXAMPLE.replace("[mold]", "[mold]\nradius = 0.1") if bad == "toml" \
+        else SPEC_EXAMPLE
+    folder = _drape_case(tmp_path / "c", ply, toml)
+    if bad == "few":
+        write_ply(folder / "scan.ply", np.zeros((50, 3)))
+    out = tmp_path / "o" / "report.json"
+    rc = main(["gap", str(folder), "--out", str(out)])
+    err = capsys.readouterr().err
+    assert rc == 2 and err.startswith("jaxtex: error:") and err.count("\n") == 1
+    assert ("case.toml" if bad == "toml" else "scan") in err
+    assert not (tmp_path / "o").exists()
+
+
+@pytest.mark.slow
+def test_tiny_blind_drape_diagnosis_finds_a_planted_offset_and_a_control_is_none(tmp_path):
+    # a small setup (seed physics, 10 mm, 3 members): a 6 mm placement offset planted on
+    # a finer mesh with another seed is found; a control (no effect) is "none"
+    from jaxtex.gap import selftest_drape as sd
+    from jaxtex.gap.drape_case import run_drape_gap
+
+    cache = str(tmp_path / "cache")
+    gen = sd.generator_model(cache_dir=cache)
+    rng = np.random.default_rng(5)
+    reports = {}
+    for label, eff, params in (("offset", "placement_offset", {"dx": 6e-3, "dy": -2e-3}),
+                               ("control", None, None)):
+        st = gen.solve(1001, eff, params)
+        sd.write_case(tmp_path / label, sd.synth_scan(st, rng), label)
+        rep, _ = run_drape_gap(tmp_path / label, tmp_path / label / "out" / "report.json",
+                               cache_dir=cache, ensemble_size=4, iterations=1)
+        reports[label] = rep
+    r = reports["offset"]
+    assert r["diagnosis"] == "placement_offset"
+    best = r["candidates"][0]["params"]
+    assert abs(best["dx"] - 6e-3) < 2.5e-3 and abs(best["dy"] + 2e-3) < 2.5e-3
+    assert reports["control"]["diagnosis"] == "none"
+    saved = json.loads((tmp_path / "offset" / "out" / "report.json").read_text())
+    assert saved["simulated"]["nominal"] == "nominal.ply"
+    assert (tmp_path / "offset" / "out" / "nominal.ply").stat().st_size > 0
