@@ -277,7 +277,7 @@ def run_study(fabric, process, mold, names, out, *, scene_kw: dict, ensemble: in
             "baseline": 1e3 * bl["J"], "optimized": 1e3 * best["J"],
             "spread": _mm_or_none(bl["se"]), "spread_optimized": _mm_or_none(best["se"]),
             "spread_paired": _mm_or_none(paired),
-            "improvement": 1.0 - best["J"] / bl["J"],
+            "improvement": 1.0 - best["J"] / bl["J"] if bl["J"] > 0 else None,
             "significant": bool(bl["se"] is not None
                                 and bl["J"] - best["J"] > 2 * bl["se"]),
             "design_after": describe(names, d1, fabric, areal_weight),
@@ -321,7 +321,7 @@ def run_study(fabric, process, mold, names, out, *, scene_kw: dict, ensemble: in
                          "spread_fine": _mm_or_none(b["se"]),
                          "spread_fine_optimized": _mm_or_none(o["se"]),
                          "spread_fine_paired": _mm_or_none(paired),
-                         "improvement_fine": 1.0 - o["J"] / b["J"],
+                         "improvement_fine": 1.0 - o["J"] / b["J"] if b["J"] > 0 else None,
                          "significant_fine": bool(b["se"] is not None
                                                   and b["J"] - o["J"] > 2 * b["se"]),
                          "members_baseline_fine": (1e3 * b["values"]).tolist(),

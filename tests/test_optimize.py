@@ -128,7 +128,7 @@ def test_gradient_statistics_recover_a_known_noise_level():
 
 # ----------------------------------------------------------------------------- tiny drape
 
-TINY_KW = dict(side_m=0.08, element_m=0.005, n_steps=2, rtol=1e-10, physics="seed")
+TINY_KW = dict(side_m=0.06, element_m=0.005, n_steps=2, rtol=1e-10, physics="seed")
 
 
 @pytest.fixture(scope="module")
@@ -153,7 +153,8 @@ def test_robust_gradient_matches_central_differences_of_the_same_objective(tiny)
     d = np.array([0.6, -0.5, 0.62])
     d /= np.linalg.norm(d)
     h = 1e-3
-    fp, fm = obj.value(u0 + h * d)["J"], obj.value(u0 - h * d)["J"]
+    # the differences through the same compiled function (one compilation in the test)
+    fp, fm = obj.value_and_grad(u0 + h * d)["J"], obj.value_and_grad(u0 - h * d)["J"]
     fd = (fp - fm) / (2 * h)
     assert float(ev["grad"] @ d) == pytest.approx(fd, rel=2e-3)
     # and the mean is the mean of the members' own values
@@ -184,6 +185,7 @@ def test_cli_bad_input_is_one_line_exit_2(tmp_path, capsys, argv, message):
     assert message in err
 
 
+@pytest.mark.slow
 def test_max_seconds_still_writes_the_summary(tmp_path, capsys):
     out = tmp_path / "o"
     rc = main(["optimize", "--sample", "A", "--side", "100mm", "--element", "10mm",

@@ -122,7 +122,8 @@ def run(args) -> int:
         rows.append(["  at half the element size", s["baseline_fine"], s["optimized_fine"]])
     rows.append(["standard error (mm)", s["spread"], s["spread_optimized"]])
     print_table(["quantity", "before", "after"], rows)
-    print(f"improvement {100 * s['improvement']:.1f} % "
+    imp = "-" if s["improvement"] is None else f"{100 * s['improvement']:.1f} %"
+    print(f"improvement {imp} "
           f"({'beyond' if s['significant'] else 'within'} twice the spread), "
           f"{s['iterations']} evaluations, {s['forward_drapes']} forward drapes, "
           f"{s['seconds']:.0f} s; {args.out}/summary.json")
