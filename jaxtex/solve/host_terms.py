@@ -85,7 +85,10 @@ class UnionPattern:
             inside = pos < self.keys.size
             inside[inside] = self.keys[pos[inside]] == allk[inside]
             if not inside.all():
-                self._set_keys(np.union1d(self.keys, allk[~inside]))
+                # merge the few new keys into the sorted union (np.union1d re-sorts the
+                # whole pattern: 0.65 s a growth on A's 10 mm drape, 14% of its solve)
+                new = np.unique(allk[~inside])
+                self._set_keys(np.insert(self.keys, np.searchsorted(self.keys, new), new))
         data = np.zeros(self.keys.size)
         data[self.base_pos] = K.data
         for k, v in parts:

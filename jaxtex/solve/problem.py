@@ -14,8 +14,12 @@ Hessian is 3x3 block diagonal.
 Optionally ``psd_hessian(x_local, data_e, params, load) -> (3k, 3k)`` gives a positive
 semi-definite element Hessian in closed form (node-major), used by the projected Newton
 solver instead of the autodiff Hessian followed by an eigen-projection (which costs a
-batched eigh per iteration). ``constant_hessian=True`` declares the energy quadratic in x
-(bending, inertia): a Newton solve assembles its Hessian once per call.
+batched eigh per iteration), and ``hessian_fn`` (same signature) the exact element Hessian
+(3k, 3k), node-major, in place of ``jax.hessian(fn)`` (e.g. by the chain rule through a
+scalar strain measure: cheaper than forward-over-reverse of the whole energy; the PSD
+projection, where it applies, then projects it). ``constant_hessian=True`` declares the
+energy quadratic in x (bending, inertia): a Newton solve assembles its Hessian once per
+call.
 
 ``params`` is the differentiable pytree (material, mould parameters, ...); ``load`` the
 per-step load parameters (prescribed displacement, mould stroke, ...). Pass loads as JAX
@@ -48,6 +52,7 @@ class ElementTerm(eqx.Module):
     has_hessian: bool = eqx.field(static=True, default=True)
     name: str = eqx.field(static=True, default="term")
     psd_hessian: Callable | None = eqx.field(static=True, default=None)
+    hessian_fn: Callable | None = eqx.field(static=True, default=None)
     constant_hessian: bool = eqx.field(static=True, default=False)
 
     def energies(self, x, params, load):

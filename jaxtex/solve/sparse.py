@@ -157,7 +157,8 @@ def term_pair_blocks(term: ElementTerm, x, params, load, pair_index, n_pairs: in
     if project and term.project and term.psd_hessian is not None:
         H = jax.vmap(term.psd_hessian, in_axes=(0, 0, None, None))(xl, term.data, params, load)
     else:
-        H = jax.vmap(jax.hessian(term.fn), in_axes=(0, 0, None, None))(
+        hfn = term.hessian_fn if term.hessian_fn is not None else jax.hessian(term.fn)
+        H = jax.vmap(hfn, in_axes=(0, 0, None, None))(
             xl, term.data, params, load).reshape(t, 3 * k, 3 * k)
         if project and term.project:
             H = _project_psd(0.5 * (H + jnp.swapaxes(H, 1, 2)))

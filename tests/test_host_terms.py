@@ -1,0 +1,73 @@
+"""The union pattern of element and host-term Hessians (jaxtex.solve.host_terms)."""
+
+import numpy as np
+import scipy.sparse as sp
+
+from jaxtex.solve.host_terms import UnionPattern
+
+
+class _Reduced:
+    """A free-DOF pattern as ReducedPattern exposes it (CSC structure, free DOFs)."""
+
+    def __init__(self, K, free):
+        self.n_free, self.free_dofs = K.shape[0], free
+        self.indptr, self.indices = K.indptr, K.indices
+
+
+def test_union_sums_host_hessians_as_scipy_does_while_it_grows():
+    # host entries that come and go (contact pairs) must land in the right slots of the
+    # grown union, and the element part keep its own: the assembled matrix equals
+    # scipy's sum of the element matrix and the free-DOF block of the host matrices
+    rng = np.random.default_rng(3)
+    n3 = 90
+    free = np.sort(rng.choice(n3, 80, replace=False))
+    nf = free.size
+    K = sp.random(nf, nf, density=0.05, random_state=4, format="csc")
+    K = (K + K.T + sp.eye(nf)).tocsc()
+    K.sort_indices()
+    u = UnionPattern(_Reduced(K, free))
+    sizes = []
+    for _ in range(6):
+        i, j = rng.integers(0, n3, 12), rng.integers(0, n3, 12)
+        H = sp.coo_matrix((rng.standard_normal(24), (np.r_[i, j], np.r_[j, i])),
+                          shape=(n3, n3))
+        got = u.add(K, [H, 2.0 * H])
+        ref = (K + 3.0 * sp.csc_matrix(H)[free][:, free]).toarray()
+        np.testing.assert_allclose(got.toarray(), ref, rtol=1e-15, atol=1e-15)
+        assert np.all(np.diff(u.keys) > 0) and u.diag_pos.size == nf
+        sizes.append(u.keys.size)
+    assert sizes == sorted(sizes) and sizes[-1] > K.nnz  # it grew and never shrank
+
+
+def test_shear_law_chain_rule_hessian_matches_autodiff_hvp():
+    # the shear-law term's exact element Hessian by the chain rule through gamma (what
+    # the solver assembles) against forward-over-reverse products of its energy, in the
+    # locking range (jamming active) and out of plane
+    import jax
+    import jax.numpy as jnp
+
+    from jaxtex.sheet.handover import uniform_material
+    from jaxtex.sheet.mesh import square_mesh
+    from jaxtex.sheet.shear_law import shear_law_term, with_shear_law
+    from jaxtex.solve.newton import hessian_matrix
+    from jaxtex.solve.problem import Problem
+    from jaxtex.unitcell.shear import make_law
+
+    mesh = square_mesh(0.04, 0.01)
+    A = jnp.array([[8559.0, 14.2, 0.0], [14.2, 8559.0, 0.0], [0.0, 0.0, 311.2]])
+    law = make_law(311.2, jam_stiffness=(2e3, 2e3), cover=(0.7, 0.7))
+    params = {"material": with_shear_law(uniform_material(mesh.n_tris, A, 1e-4 * jnp.eye(3),
+                                                          0.1), law)}
+    prob = Problem(terms=(shear_law_term(mesh),), n_nodes=mesh.n_nodes)
+    rng = np.random.default_rng(5)
+    X = np.asarray(mesh.reference_positions())
+    x = X.copy()
+    x[:, 0] += 0.9 * X[:, 1]  # ~42 deg of shear: past the locking angle of cover 0.7
+    x += 2e-3 * rng.standard_normal(x.shape)
+    grad = jax.grad(lambda y: prob.energy(y, params, None))
+    K, _ = hessian_matrix(prob, x, params)
+    for _ in range(3):
+        v = rng.standard_normal(x.shape)
+        ref = np.asarray(jax.jvp(grad, (jnp.asarray(x),), (jnp.asarray(v),))[1]).reshape(-1)
+        np.testing.assert_allclose(K @ v.reshape(-1), ref, rtol=1e-9,
+                                   atol=1e-9 * np.abs(ref).max())
