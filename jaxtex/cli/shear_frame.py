@@ -107,6 +107,29 @@ def material_from_args(args):
     return law, props, info, case
 
 
+def clamping_from_args(args, props, frame_side, element_m):
+    """The :class:`~jaxtex.scenes.shear_frame.FrameClamping` of ``--clamp`` and
+    ``--pretension`` (``clamped``: :func:`~jaxtex.scenes.shear_frame.clamped_rotation_stiffness`
+    at the sheet's element size)."""
+    from jaxtex.scenes import shear_frame as sf
+
+    text = str(getattr(args, "clamp", "simply")).strip().lower()
+    if text == "simply":
+        k = 0.0
+    elif text == "clamped":
+        k = sf.clamped_rotation_stiffness(
+            props, frame_side / 12.0 if element_m is None else element_m)
+    else:
+        try:
+            k = c.number("--clamp", text, unit="N*m/m/rad", allow_zero=True)
+        except JaxtexError:
+            raise JaxtexError(f"--clamp must be 'simply', 'clamped' or a rotational stiffness "
+                              f">= 0 in N*m/m/rad, got {args.clamp!r}") from None
+    n0 = c.number("--pretension", getattr(args, "pretension", "0"), unit="N/m",
+                  allow_zero=True)
+    return sf.FrameClamping(rotation_stiffness_N=k, pretension_N_per_m=n0)
+
+
 def register(sub) -> None:
     p = sub.add_parser("shear-frame", help="picture-frame (shear-frame) test simulation",
                        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -120,6 +143,14 @@ def register(sub) -> None:
     p.add_argument("--steps", default="11", help="quasi-static steps, default 11 (5 deg)")
     p.add_argument("--imperfection", help="seed amplitude (m), default 1e-4 * side")
     p.add_argument("--seed", default="0", help="imperfection seed (integer)")
+    p.add_argument("--clamp", default="simply",
+                   help="clamps in bending: 'simply' (hold positions only, the default), "
+                        "'clamped' (rotation held), or a rotational stiffness (N*m/m/rad)")
+    p.add_argument("--pretension", default="0",
+                   help="yarn tension left by clamping, warp and weft (N/m), default 0")
+    p.add_argument("--stress-free-seed", action="store_true",
+                   help="the imperfection is the fabric's stress-free shape (default: a "
+                        "perturbation of the flat fabric's initial positions)")
     p.add_argument("--travels-mm", help="travels (mm) of the specimen pictures in --plot")
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
     p.add_argument("--plot", metavar="FILE.png", help="curve with stage markers + specimen")
@@ -166,10 +197,13 @@ def run(args) -> int:
                          for t in str(args.travels_mm).split(","))
         elif args.plot:
             keep = (n_steps // 2, n_steps)
+        element_m = (c.number("--element-m", args.element_m, unit="m") if args.element_m
+                     else None)
+        clamping = clamping_from_args(args, props, L, element_m)
         res = sf.shear_frame(
             law, props, frame_side=L, gamma_max_deg=gmax, n_steps=n_steps,
-            element_m=c.number("--element-m", args.element_m, unit="m") if args.element_m
-            else None,
+            element_m=element_m, clamping=clamping,
+            stress_free_imperfection=bool(getattr(args, "stress_free_seed", False)),
             imperfection=c.number("--imperfection", args.imperfection, unit="m")
             if args.imperfection else None,
             seed=c.integer("--seed", args.seed, minimum=0), keep_states=keep)
@@ -197,5 +231,9 @@ def run(args) -> int:
         if summary["onset_gamma_deg"] is not None:
             print(f"  onset of wrinkling: gamma {summary['onset_gamma_deg']:.2f} deg, travel "
                   f"{summary['onset_travel_m'] * 1e3:.2f} mm (flat state loses stability)")
+    if "clamping" in summary:
+        cl = summary["clamping"]
+        print(f"  clamps: rotation stiffness {cl['rotation_stiffness_N']:.4g} N*m/m/rad, "
+              f"pretension {cl['pretension_N_per_m']:.4g} N/m")
     print(f"  not modelled: {', '.join(summary['not_modelled'])}")
     return 0
