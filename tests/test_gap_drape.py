@@ -121,28 +121,50 @@ def test_mesh_and_scan_of_one_surface_give_the_same_features(grid):
     assert np.nanmax(np.abs(fm["draw_in"] - fs["draw_in"])) < 1.5e-3
 
 
-def test_registration_recovers_a_planted_misregistration_and_drops_outliers():
+def _ref_cloud():
     from jaxtex.sheet.mesh import square_mesh
 
     mesh = square_mesh(0.25, 0.005)
     X = np.asarray(mesh.X)
-    ref = mesh_cloud(np.stack([X[:, 0], X[:, 1], _surface(X[:, 0], X[:, 1])], axis=1),
-                     np.asarray(mesh.tris))
-    rng = np.random.default_rng(4)
+    return mesh_cloud(np.stack([X[:, 0], X[:, 1], _surface(X[:, 0], X[:, 1])], axis=1),
+                      np.asarray(mesh.tris))
+
+
+def _scan_with_artefacts(rng):
     truth = _cloud_points(rng, 40000, uneven=True, hole=(0.05, 0.05, 0.02))
     truth[:, 2] += 2e-4 * rng.standard_normal(len(truth))
     spikes = truth[rng.integers(len(truth), size=900)].copy()
     spikes[:, 2] += rng.uniform(3e-3, 3e-2, len(spikes))
+    return truth, spikes
+
+
+def test_icp_recovers_a_planted_half_degree_one_millimetre_misregistration():
+    from jaxtex.gap.register import register_scan
+
+    ref = _ref_cloud()
+    truth, spikes = _scan_with_artefacts(np.random.default_rng(4))
     # 0.5 deg about a tilted axis (no turn about z: the mould gives the scan none), 1 mm
     R0 = rotation_matrix(math.radians(0.5) * np.array([0.6, -0.8, 0.0]))
     t0 = np.array([6e-4, -6e-4, 5.3e-4])
     scan = np.concatenate([truth, spikes]) @ R0.T + t0
+    reg = register_scan(scan, ref.points[::4], ref.normals[::4], fix_axis_rotation=True)
+    err = np.linalg.norm(reg.apply(truth @ R0.T + t0) - truth, axis=1)
+    assert np.median(err) < 1e-4 and not reg.at_limit
+    assert abs(reg.rotation_deg - 0.5) < 0.05
+
+
+def test_scan_model_drops_outliers_and_corrects_the_translation_where_anchored():
+    ref = _ref_cloud()
+    truth, spikes = _scan_with_artefacts(np.random.default_rng(5))
+    t0 = np.array([7e-4, -5e-4, 5e-4])  # 1.0 mm
+    scan = np.concatenate([truth, spikes]) + t0
     keep = reject_outliers(scan)
     assert keep[len(truth):].mean() < 0.05 and keep[:len(truth)].mean() > 0.98
-    meas = measure_scan(scan, ref)
-    back = meas.registration.apply(truth @ R0.T + t0)
-    err = np.linalg.norm(back - truth, axis=1)
-    assert np.median(err) < 1e-4 and not meas.registration.at_limit
+    meas = measure_scan(scan, ref, MOLD)
+    assert meas.applied  # the pole lies on the punch: the fit is anchored
+    # the pole cap and the flange troughs pin the translation to within the scan noise
+    # (0.22 mm of the 1 mm left here: in plan a shallow cap is a weak lever)
+    assert np.linalg.norm(meas.registration.t + t0) < 3e-4
 
 
 def _drape_case(folder, ply_bytes=None, toml=SPEC_EXAMPLE):

@@ -17,8 +17,11 @@ in the imperfection seed. Per feature the centre is the members' median and the 
 1.4826 MAD (a single odd fold branch does not widen it), floored by the model's
 resolution :data:`FLOOR` (0.5 mm for lengths, 0.5 folds per turn: what a 10 mm mesh
 resolves; an assumption, stated), plus the scan's own feature noise
-(:func:`jaxtex.gap.scan.feature_noise`) and the azimuth that the registration cannot fix
-(0.5 deg uniform, sd 0.29 deg, as a rank-one term from rotating the nominal cloud).
+(:func:`jaxtex.gap.scan.feature_noise`) and the rotations that the registration does not
+correct (a translation only, :mod:`jaxtex.gap.scan`): up to 0.5 deg about each mould
+axis, uniform, sd 0.29 deg, and, when the registration was not anchored, the
+translation up to 1 mm along each axis, sd 0.58 mm), as rank-one terms from turning and
+moving the nominal cloud.
 Correlations: the members' correlation of their Huber-clipped (3 scales) standardised
 deviations, shrunk half-way to the identity (8 members cannot estimate more). The
 covariance is calibrated on the ensemble: scaled by max(1, median member chi2 / n)
@@ -86,7 +89,8 @@ IMPERFECTION_M = 2e-4
 PHYSICS = "seed"
 FLOOR = {"m": 5e-4, "folds per turn": 0.5}
 SHRINK = 0.5
-AZIMUTH_SD_DEG = 0.5 / math.sqrt(3.0)
+ROTATION_SD_DEG = 0.5 / math.sqrt(3.0)
+TRANSLATION_SD_M = 1e-3 / math.sqrt(3.0)
 EFFECTS = ("tool_friction", "gravity", "cut_rotation", "placement_offset", "anisotropy")
 # uniform prior ranges (parameter units) and trial deviations from the nominal
 PRIOR = {"tool_friction": {"mu": (0.0, 0.6)}, "gravity": {"g": (0.0, 12.0)},
@@ -230,12 +234,13 @@ class Spread:
     calibration: float
 
 
-def _rot_plan(points, deg):
-    a = math.radians(deg)
-    c, s = math.cos(a), math.sin(a)
-    p = np.array(points, float)
-    p[:, :2] = p[:, :2] @ np.array([[c, s], [-s, c]])
-    return p
+def _rotated(points, axis: int, deg: float):
+    """``points`` (m, 3) turned by ``deg`` about mould axis ``axis`` (0 x, 1 y, 2 z)."""
+    from jaxtex.gap.register import rotation_matrix
+
+    w = np.zeros(3)
+    w[axis] = math.radians(deg)
+    return np.asarray(points, float) @ rotation_matrix(w).T
 
 
 def branch_label(f: np.ndarray, layout: FeatureLayout) -> int | None:
@@ -250,12 +255,15 @@ def branch_label(f: np.ndarray, layout: FeatureLayout) -> int | None:
 
 
 def build_spread(members: np.ndarray, y: np.ndarray, layout: FeatureLayout,
-                 noise_var: dict, rot_grad: np.ndarray, seeds) -> Spread:
+                 noise_var: dict, systematic: list, seeds) -> Spread:
     """Robust covariance (module docstring) on the features finite in ``y``, in the
-    first member and in more than half the members."""
+    first member and in more than half the members; ``systematic``: (n,) one-sd
+    feature shifts of what the registration leaves (rank-one terms)."""
     K = members.shape[0]
     fin = np.isfinite(members)
-    valid = np.isfinite(y) & fin[0] & (fin.sum(axis=0) > K // 2) & np.isfinite(rot_grad)
+    valid = np.isfinite(y) & fin[0] & (fin.sum(axis=0) > K // 2)
+    for g in systematic:
+        valid &= np.isfinite(g)
     F = members[:, valid]
     med = np.nanmedian(F, axis=0)
     s_ens = 1.4826 * np.nanmedian(np.abs(F - med), axis=0)
@@ -268,8 +276,9 @@ def build_spread(members: np.ndarray, y: np.ndarray, layout: FeatureLayout,
     R = R / np.outer(d, d)
     R = (1.0 - SHRINK) * R + SHRINK * np.eye(len(S))
     nv = np.array([noise_var[b] for b in np.array(layout.block)[valid]])
-    g = rot_grad[valid] * AZIMUTH_SD_DEG
-    C = S[:, None] * R * S[None, :] + np.diag(nv) + np.outer(g, g)
+    C = S[:, None] * R * S[None, :] + np.diag(nv)
+    for g in systematic:
+        C = C + np.outer(g[valid], g[valid])
     L = np.linalg.cholesky(C)
     chi = []
     for i in range(K):
@@ -509,15 +518,24 @@ def diagnose_drape(model: DrapeModel, scan_points, *, name: str = "scan",
         say(f"gap: nominal member {s + 1}/{ensemble_size} ({model.solves} solves, "
             f"{model.solve_seconds:.0f} s)")
     members = np.array(members)
-    meas = measure_scan(scan_points, cloud0)
+    meas = measure_scan(scan_points, cloud0, mold)
     y = feature_vector(drape_features(meas.cloud, grid, mold))
     noise = feature_noise(meas.points, grid, mold)
-    # the azimuth the registration does not fix: features of the rotated nominal cloud
-    fp = feature_vector(drape_features(Cloud(_rot_plan(cloud0.points, 1.0), cloud0.weight),
-                                       grid, mold))
-    fm = feature_vector(drape_features(Cloud(_rot_plan(cloud0.points, -1.0), cloud0.weight),
-                                       grid, mold))
-    sp = build_spread(members, y, layout, noise, 0.5 * (fp - fm), seeds)
+    # the rotations the registration does not fix: central differences of the features
+    # of the turned nominal cloud, times their sd
+    syst = []
+    for axis in range(3):
+        fp, fm = (feature_vector(drape_features(Cloud(_rotated(cloud0.points, axis, s),
+                                                      cloud0.weight), grid, mold))
+                  for s in (1.0, -1.0))
+        syst.append(0.5 * (fp - fm) * ROTATION_SD_DEG)
+    if not meas.applied:  # the translation the registration did not correct
+        for axis in range(3):
+            fp, fm = (feature_vector(drape_features(Cloud(
+                cloud0.points + np.eye(3)[axis] * s, cloud0.weight), grid, mold))
+                for s in (1e-3, -1e-3))
+            syst.append(0.5 * (fp - fm) * TRANSLATION_SD_M / 1e-3)
+    sp = build_spread(members, y, layout, noise, syst, seeds)
     v = sp.valid
     length = layout.length_mask[v]
     Fv = members[:, v]

@@ -53,7 +53,7 @@ def holdout_entry(diag, model_main, other, *, cache_dir=None, element_m=None) ->
     case, pts = other
     model = model_of_case(case, element_m=element_m or ELEMENT_M, cache_dir=cache_dir)
     grid, layout, st0, cloud0 = nominal_grid(model, 0)
-    meas = measure_scan(pts, cloud0)
+    meas = measure_scan(pts, cloud0, model.mold)
     y = feature_vector(drape_features(meas.cloud, grid, model.mold))
     from jaxtex.gap.drape import features_with
 

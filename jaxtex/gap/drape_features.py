@@ -23,7 +23,12 @@ the nominal drape, then used unchanged for every cloud):
   point density, which differs between a scan and a simulation); no median of the k
   outermost, for the same reason (a scan's stray points beyond the edge are removed
   before, :func:`jaxtex.gap.scan.reject_outliers`). An isolated spike against its
-  neighbours (a hole at the edge) is dropped (NaN);
+  neighbours (a hole at the edge) is dropped (NaN). The least-squares mean and first
+  harmonic a + b cos + c sin are split off: ``draw_in_mean`` (1,) m = a,
+  ``draw_in_drift`` (1,) m = sqrt(b^2 + c^2) (phase-free: on a spherical punch in a
+  concentric cavity a frictionless sheet's sideways drift is a near-zero-energy mode,
+  set by the imperfection: two nominal seeds drifted 20 mm apart) and ``draw_in`` is
+  what is left by azimuth;
 * ``height`` (k,) m: the weighted mean height z on rings of plan radius (boxcar rings,
   width = spacing), the ring-averaged profile;
 * ``fold_amplitude`` (f,) m and ``fold_number`` (f,) folds per turn: on rings of the wall
@@ -60,8 +65,8 @@ from jaxtex.metrics.wrinkles import region_radii
 MIN_COVERAGE = 0.5
 N_SECTORS = 36
 M_MAX = 40
-BLOCKS = ("draw_in", "height", "fold_amplitude", "fold_number", "spectrum_m1",
-          "spectrum_m2", "spectrum_m4")
+BLOCKS = ("draw_in", "draw_in_mean", "draw_in_drift", "height", "fold_amplitude",
+          "fold_number", "spectrum_m1", "spectrum_m2", "spectrum_m4")
 UNITS = {"fold_number": "folds per turn"}
 
 
@@ -178,7 +183,17 @@ def drape_features(cloud: Cloud, grid: FeatureGrid, mold) -> dict:
     din = np.full(grid.n_azimuth, np.inf)
     np.minimum.at(din, b, d_pt)
     din[~np.isfinite(din)] = np.nan
-    out = {"draw_in": _despike(din)}
+    din = _despike(din)
+    # split off the mean and the first harmonic (a drift of the whole sheet): on a
+    # spherical punch in a concentric cavity a frictionless sheet's sideways drift is a
+    # near-zero-energy mode that an imperfection sets; the rest of the outline is not
+    az = (np.arange(grid.n_azimuth) + 0.5) * 2 * math.pi / grid.n_azimuth
+    ok = np.isfinite(din)
+    B = np.stack([np.ones_like(az), np.cos(az), np.sin(az)], axis=1)
+    coef = np.linalg.lstsq(B[ok], din[ok], rcond=None)[0] if ok.sum() >= 6 else \
+        np.full(3, np.nan)
+    out = {"draw_in": din - B @ coef, "draw_in_mean": np.array([coef[0]]),
+           "draw_in_drift": np.array([math.hypot(coef[1], coef[2])])}
     half = 0.5 * grid.ring_width_m
     hz = np.full(len(grid.height_radii_m), np.nan)
     for k, rk in enumerate(grid.height_radii_m):
@@ -188,7 +203,7 @@ def drape_features(cloud: Cloud, grid: FeatureGrid, mold) -> dict:
     out["height"] = hz
     delta = np.asarray(mold.reference_sdf(jnp.asarray(p), 1.0))
     nf = len(grid.fold_radii_m)
-    blocks = {b: np.full(nf, np.nan) for b in BLOCKS[2:]}
+    blocks = {b: np.full(nf, np.nan) for b in BLOCKS[4:]}  # the fold blocks
     for k, rk in enumerate(grid.fold_radii_m):
         sel = np.abs(r - rk) < half
         if _coverage(th[sel], w[sel]) < MIN_COVERAGE:
@@ -229,6 +244,7 @@ def feature_layout(grid: FeatureGrid, r_outline_m: np.ndarray) -> FeatureLayout:
     block, radius = [], []
     for b in BLOCKS:
         rr = (r_outline_m if b == "draw_in" else
+              [float(np.nanmedian(r_outline_m))] if b.startswith("draw_in_") else
               grid.height_radii_m if b == "height" else grid.fold_radii_m)
         block += [b] * len(rr)
         radius += list(np.asarray(rr, float))

@@ -13,7 +13,8 @@ the simulated nodes):
   it has weight 0: outliers drop out, holes simply have no points), times a density
   weight 1 / (number of scan points within ``density_radius_m``) so that densely scanned
   patches do not outvote sparse ones;
-* optionally no rotation about the z axis (``fix_axis_rotation``);
+* optionally no rotation about the z axis (``fix_axis_rotation``) or none at all
+  (``fix_rotation``: a translation only);
 * the linearised 6x6 least-squares step in (rotation vector w, translation d), rows
   [(p' x n)^T, n^T]; the accumulated correction is limited to ``max_rotation_deg`` and
   ``max_translation_m`` (defaults 2x what the spec says a scan may carry), and a result
@@ -78,12 +79,13 @@ def _matrix_rotvec(R) -> np.ndarray:
 def register_scan(scan, ref_points, ref_normals, *, max_rotation_deg: float = 1.0,
                   max_translation_m: float = 2e-3, density_radius_m: float = 5e-3,
                   iterations: int = 50, tol: float = 1e-9,
-                  fix_axis_rotation: bool = False) -> Registration:
+                  fix_axis_rotation: bool = False,
+                  fix_rotation: bool = False) -> Registration:
     """Point-to-plane ICP with Tukey weights and density weighting (module docstring).
 
     ``scan`` (m, 3), ``ref_points`` (n, 3), ``ref_normals`` (n, 3) unit, all in m.
     ``fix_axis_rotation``: no rotation about the mould (z) axis (an axisymmetric mould
-    gives the scan no azimuth reference)."""
+    gives the scan no azimuth reference); ``fix_rotation``: a translation only."""
     from scipy.spatial import cKDTree
 
     P = np.asarray(scan, float)
@@ -111,6 +113,8 @@ def register_scan(scan, ref_points, ref_normals, *, max_rotation_deg: float = 1.
         J = np.concatenate([np.cross(Pm, n), n], axis=1)  # d r / d(w, d)
         if fix_axis_rotation:
             J[:, 2] = 0.0
+        if fix_rotation:
+            J[:, :3] = 0.0
         A = (J * w[:, None]).T @ J
         b = -(J * w[:, None]).T @ r
         step = np.linalg.lstsq(A + 1e-12 * np.trace(A) * np.eye(6), b, rcond=None)[0]

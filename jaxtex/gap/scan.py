@@ -8,7 +8,10 @@ in the mould frame, density weights, a noise estimate from the scan itself.
    within 5 mm in plan (a stray return beyond the edge, which would fake the outline).
    Holes are left as holes: nothing is filled or resampled.
 2. **Registration** (:func:`jaxtex.gap.register.register_scan`, point-to-plane ICP with
-   Tukey weights and density weights) onto the simulated nominal surface, with the
+   Tukey weights and density weights) onto the simulated nominal surface where it lies
+   on a tool whatever the folds (:func:`registration_regions`: the pole on the punch,
+   the flange on the die top; the wall's folds are the imperfection's and would pull
+   the scan by millimetres and the limit's degree: measured on a generated case), with the
    correction limited to 1 deg and 2 mm (twice what the spec says a scan may carry) and
    the rotation about the mould axis held at 0: the punch and die are axisymmetric, so
    nothing in the scan fixes its azimuth except the fold pattern, which an imperfection
@@ -40,6 +43,7 @@ from jaxtex.gap.drape_features import (
 from jaxtex.gap.register import Registration, register_scan
 
 OUTLIER_FLOOR_M = 1.5e-3
+ANCHOR_RMS_M = 1e-3
 
 
 def reject_outliers(points: Float[Array, "m 3"], *, k: int = 16,
@@ -67,6 +71,7 @@ class ScanMeasurement:
     registration: Registration
     n_raw: int
     n_outliers: int
+    applied: bool = True
 
     def summary(self) -> dict:
         r = self.registration
@@ -75,20 +80,47 @@ class ScanMeasurement:
                                  "translation_m": [float(v) for v in r.t],
                                  "rms_m": r.rms_m, "inlier_fraction": r.inlier_fraction,
                                  "at_limit": bool(r.at_limit),
-                                 "axis_rotation": "held at 0 (axisymmetric mould)"}}
+                                 "applied": bool(self.applied),
+                                 "rotation": "none: translation only (rotations up "
+                                             "to 0.5 deg are in the spread)"}}
 
 
-def measure_scan(points: Float[Array, "m 3"], ref: Cloud) -> ScanMeasurement:
+def registration_regions(points, mold, *, on_die_m: float = 5e-4) -> np.ndarray:
+    """(m,) bool: points where the formed fabric lies on a tool whatever its folds: the
+    pole (plan radius < 0.9 x half the punch radius: on the punch) and the flange beyond
+    5 mm outside the fillet lying within ``on_die_m`` of the die top."""
+    from jaxtex.metrics.wrinkles import region_radii
+
+    p = np.asarray(points, float)
+    r = np.hypot(p[:, 0], p[:, 1])
+    r_pole, r_fl = region_radii(mold)
+    return (r < 0.9 * r_pole) | ((r > r_fl + 5e-3) & (np.abs(p[:, 2]) < on_die_m))
+
+
+def measure_scan(points: Float[Array, "m 3"], ref: Cloud, mold) -> ScanMeasurement:
     """Outliers out, registration onto the reference cloud ``ref`` (simulated nominal
-    surface with its normals), density weights (module docstring)."""
+    surface with its normals) where it lies on the tools, density weights (module
+    docstring)."""
+    from jaxtex.metrics.wrinkles import region_radii
+
     p = np.asarray(points, float)
     keep = reject_outliers(p)
     q = p[keep]
+    sel = registration_regions(ref.points, mold)
     # the reference thinned to ~40k points: the ICP's nearest neighbours need no more
-    step = max(1, len(ref.points) // 40000)
-    reg = register_scan(q, ref.points[::step], ref.normals[::step], fix_axis_rotation=True)
-    q = reg.apply(q)
-    return ScanMeasurement(q, scan_cloud(q), reg, len(p), int((~keep).sum()))
+    step = max(1, int(sel.sum()) // 40000)
+    r_pole, r_fl = region_radii(mold)
+    rq = np.hypot(q[:, 0], q[:, 1])
+    # scan points of the same regions: the pole, and the flange within 3 mm of the die
+    # top (what a 1 mm / 0.5 deg misregistration can move it by; the lower flanks of
+    # folds that pass drop out by Tukey)
+    use = (rq < 0.9 * r_pole) | ((rq > r_fl + 5e-3) & (np.abs(q[:, 2]) < 3e-3))
+    reg = register_scan(q[use], ref.points[sel][::step], ref.normals[sel][::step],
+                        fix_rotation=True)
+    applied = bool(reg.rms_m < ANCHOR_RMS_M and not reg.at_limit)
+    if applied:
+        q = reg.apply(q)
+    return ScanMeasurement(q, scan_cloud(q), reg, len(p), int((~keep).sum()), applied)
 
 
 def feature_noise(points: Float[Array, "m 3"], grid: FeatureGrid, mold, *,
