@@ -78,6 +78,61 @@ def main() -> dict:
 
 
 PRETENSIONS_N_PER_M = (0.0, 1.0, 3.0, 10.0, 30.0, 100.0, 300.0)
+VISIBLE_AMPLITUDE_M = 1e-3
+"""Out-of-plane amplitude taken as a visible wrinkle (an assumption: 1 mm on a 400 mm
+specimen, what an observer or a camera reports as the onset in a picture-frame test)."""
+
+
+PUBLISHED = [
+    {"source": "Prodromou A.G., Chen J., On the relationship between shear angle and "
+               "wrinkling of textile composite preforms, Composites Part A 28 (1997) 491-503",
+     "found_via": "search (pages): abstract at boch.sciencegate.app/works/W2094906377",
+     "says": "the locking angle used to predict wrinkling is determined experimentally "
+             "(picture frame); friction, tow size and spacing relate to it; a pin-joint "
+             "lower bound for the locking angle",
+     "onset_deg": None},
+    {"source": "Mohammed U., Lekakou C., Dong L., Bader M.G., Shear deformation and "
+               "micromechanics of woven fabrics, Composites Part A 31 (2000) 299-308",
+     "found_via": "search (pages): abstract (paperexplained.cn, scribd S1359835X99000810)",
+     "says": "locking shear angles of a loose and a tight plain weave, a twill and a satin "
+             "measured in picture-frame and manual shear tests",
+     "onset_deg": None},
+    {"source": "Chang S.H., Sharma S.B., Sutcliffe M.P.F., Microscopic investigation of tow "
+               "geometry of a dry satin weave fabric during deformation, Compos. Sci. "
+               "Technol. 63 (2003) 99-111",
+     "found_via": "search (pages): c.coek.info",
+     "says": "a deliberately misaligned picture-frame specimen puts one tow family in "
+             "tension and the other in compression: the frame kinematics builds yarn "
+             "tension; lock-up onset differs between test types",
+     "onset_deg": None},
+    {"source": "J. Compos. Mater. (2021), doi:10.1177/0021998321991625 (0/90 stitched "
+               "technical textile, trellis picture frame)",
+     "found_via": "search (pages): sage.cnpereading.com",
+     "says": "pre-tension raised the shear force but had no effect on the critical shear "
+             "angle (a non-crimp fabric, not a glass woven)",
+     "onset_deg": None},
+    {"source": "Wong Y.W., Pellegrino S., Wrinkled membranes Part I: experiments, J. Mech. "
+               "Mater. Struct. 1 (2006) 3-25",
+     "found_via": "search (pages): msp.org/jomms/2006/1-1/p02.xhtml",
+     "says": "isotropic foils in shear wrinkle at 45 deg to the edges (the tension-field "
+             "picture used for the pretension term); not a fabric",
+     "onset_deg": None},
+]
+"""What the search tool found (corpora pages/docs): no citable NUMBER for the wrinkling
+onset of a glass plain weave in a picture frame (the Cao 2008 benchmark, Zhu et al. 2007,
+Harrison, Lomov, Launay were searched for; their abstracts as stored give no onset
+angle)."""
+
+
+def _visible_onset_deg(gamma_deg, amplitude_m, threshold_m=VISIBLE_AMPLITUDE_M):
+    """First angle (deg) at which the amplitude reaches ``threshold_m``, interpolated
+    linearly between steps; None if it never does."""
+    for i in range(1, len(amplitude_m)):
+        a0, a1 = amplitude_m[i - 1], amplitude_m[i]
+        if a1 >= threshold_m > a0:
+            t = (threshold_m - a0) / (a1 - a0)
+            return gamma_deg[i - 1] + t * (gamma_deg[i] - gamma_deg[i - 1])
+    return None
 
 
 def _b_case():
@@ -135,6 +190,9 @@ def _curve(sf, law, props, clamping, *, gmax, n_steps, stress_free=False, amp=No
         # the plateau as the ratio of the wrinkled sheet's slope to the flat path's
         "post_buckling_slope_ratio": (float(slope[post].mean() / fslope[post].mean())
                                       if post.any() else None),
+        "onset_visible_deg": _visible_onset_deg(np.degrees(g).tolist(),
+                                                r.amplitude_m.tolist()),
+        "visible_amplitude_m": VISIBLE_AMPLITUDE_M,
         "stress_free_imperfection": stress_free,
         "imperfection_m": 1e-4 * 0.4 if amp is None else amp,
     })
@@ -152,7 +210,9 @@ def stages(out_dir=None) -> dict:
     out = {"machine": f"{platform.processor() or platform.machine()}, {os.cpu_count()} cpus "
                       "(shared with other jobs: timings loaded)",
            "load_average_1min_start": os.getloadavg()[0],
-           "frame_side_m": 0.4, "element_m": 0.4 / 12, "fabrics": {}}
+           "frame_side_m": 0.4, "element_m": 0.4 / 12, "fabrics": {},
+           "published_observations": PUBLISHED,
+           "published_onset_numbers_found": False}
     law_b, props_b = _b_case()
     law_c, props_c, cal = _cao_case()
     for name, law, props, gmax in (("B", law_b, props_b, 55.0),
@@ -197,12 +257,13 @@ def stages(out_dir=None) -> dict:
                     sf, law, props, sf.FrameClamping(kc if n0 else 0.0, n0), gmax=20.0,
                     n_steps=8, stress_free=free, amp=amp)
         rec["curves"] = curves
-        print(f"{'curve':48s} {'onset eig':>9s} {'growth':>8s} {'F_max N':>9s} "
+        print(f"{'curve':48s} {'onset eig':>9s} {'growth':>8s} {'1 mm':>8s} {'F_max N':>9s} "
               f"{'slope ratio':>11s} {'s':>6s}")
         for k, c in curves.items():
             def f(v, fmt="9.2f"):
                 return format(v, fmt) if v is not None else "     None"
             print(f"{k:48s} {f(c['onset_gamma_deg'])} {f(c['onset_gamma_growth_deg'], '8.2f')} "
+                  f"{f(c['onset_visible_deg'], '8.2f')} "
                   f"{c['force_max_N']:9.2f} {f(c['post_buckling_slope_ratio'], '11.3f')} "
                   f"{c['seconds']:6.1f}")
         out["fabrics"][name] = rec
@@ -243,7 +304,7 @@ def _stages_figure(out, path):
                 for st in c["stages"]:
                     ax.axvspan(st["gamma_from_deg"], st["gamma_to_deg"],
                                color=shade[st["stage"]], alpha=0.5, lw=0)
-                    ax.text(0.5 * (st["gamma_from_deg"] + st["gamma_to_deg"]), 0.97,
+                    ax.text(0.5 * (st["gamma_from_deg"] + st["gamma_to_deg"]), 0.99,
                             st["stage"].replace("_", "-"), transform=ax.get_xaxis_transform(),
                             ha="center", va="top", fontsize=7)
         ax.set_xlabel("shear angle (deg)")
@@ -251,7 +312,7 @@ def _stages_figure(out, path):
         ax2.set_ylabel("out-of-plane amplitude (mm, dashed)")
         ax.set_title(f"{name}: 400 mm frame, 12x12 sheet; stages of the 100 N/m curve",
                      fontsize=9)
-        ax.legend(loc="upper left", fontsize=7)
+        ax.legend(loc="center left", fontsize=7)
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)
