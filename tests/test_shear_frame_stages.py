@@ -76,6 +76,7 @@ def test_clamped_strip_matches_clamped_beam():
     assert abs(slope_cl) < 2e-3 * abs(slope_ss)
 
 
+@pytest.mark.slow
 def test_square_plate_shear_buckling_clamped_vs_simply_supported():
     """No pretension, constant shear stiffness: onset a1212 gamma_cr = k_s pi^2 D / L^2 with
     the square plate's k_s = 9.34 (simply supported) and 14.71 (clamped); the
@@ -188,3 +189,29 @@ def test_cli_clamping_errors(capsys):
         rc = main(base + [opt, bad])
         err = capsys.readouterr().err
         assert rc == 2 and err.count("\n") == 1 and word in err
+
+
+def test_rest_shape_bending_is_stress_free_in_its_own_shape():
+    """The stress-free seed: the bending energy vanishes on the rest shape (and on it plus
+    any affine map), and equals the flat sheet's bending energy of x - x_rest."""
+    from jaxtex.sheet.energy import bending_term
+    from jaxtex.sheet.material import from_entries
+    from jaxtex.sheet.mesh import square_mesh
+
+    mesh = square_mesh(L, L / 6)
+    X = np.asarray(mesh.X)
+    params = {"material": from_entries(mesh, 5e3, 5e3, 60.0, 20.0, 1e-4, 1e-4, 0.5)}
+    z_rest = 1e-3 * np.sin(np.pi * (X[:, 0] / L + 0.5)) * np.sin(2 * np.pi * (X[:, 1] / L + 0.5))
+    term = sf.rest_shape_bending_term(mesh, z_rest)
+    flat = bending_term(mesh)
+    affine = np.array([[1.01, 0.02, 0.003], [-0.01, 0.99, -0.002]])
+    x_rest = np.concatenate([X @ affine[:, :2].T, (X @ affine[:, 2] + z_rest)[:, None]], axis=1)
+    e_rest = float(term.energy(jnp.asarray(x_rest), params, None))
+    x_flat = np.concatenate([X, np.zeros((len(X), 1))], axis=1)
+    e_flat_seed = float(flat.energy(jnp.asarray(x_flat + np.c_[0 * X, z_rest]), params, None))
+    assert abs(e_rest) < 1e-12 * e_flat_seed
+    rng = np.random.default_rng(1)
+    x = x_flat + 1e-3 * rng.normal(size=x_flat.shape)
+    np.testing.assert_allclose(
+        float(term.energy(jnp.asarray(x), params, None)),
+        float(flat.energy(jnp.asarray(x - np.c_[0 * X, z_rest]), params, None)), rtol=1e-12)

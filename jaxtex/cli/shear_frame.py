@@ -178,6 +178,12 @@ def run(args) -> int:
     if args.fast or props is None:
         if not args.fast:
             info["note"] = "no membrane/bending stiffness given: fast path only"
+        if (str(args.clamp).strip().lower() != "simply" or str(args.pretension) != "0"
+                or args.stress_free_seed):
+            # say so rather than drop them silently: trellising of bar-parallel yarns does
+            # no work against a pretension, and the flat path has no bending
+            info["note_clamping"] = ("--clamp, --pretension and --stress-free-seed act on "
+                                     "the 3-D sheet only (the homogeneous path is flat)")
         res = sf.shear_frame_fast(law, frame_side=L, fabric_side=Lf, gamma_max_deg=gmax)
         summary = {"path": res.path, "gamma_max_deg": gmax,
                    "force_max_N": float(np.max(res.force_N)),
