@@ -53,9 +53,10 @@ simply supported, 14.71 clamped square), 0.02 N/m for sample B (D = 3.5e-5 N*m, 
     perturbation of the initial positions of a flat fabric (the present model: it picks
     the branch, and a stable tensioned state pulls it out, so it does not move the
     onset); with ``stress_free_imperfection=True`` the fabric's own rest shape (bending
-    measured from it, :func:`rest_shape_bending_term`), amplified as the onset nears.
-    Imperfections round the bifurcation off and bring the visible onset
-    (``onset_gamma_growth_rad``: amplitude 10x the seed) forward, never later.
+    measured from it, :func:`rest_shape_bending_term`), amplified as the onset nears
+    unless a tension pulls it flat. Imperfections round the bifurcation off and bring the
+    visible onset (the amplitude reaching a fixed size, e.g. 1 mm) forward, never later
+    (``onset_gamma_growth_rad``, amplitude 10x the seed, is relative to the seed).
 
 Stages (``stages``): ``pre_buckling`` (flat, on the homogeneous path) up to the onset;
 ``post_buckling`` (wrinkled: the wrinkles relieve part of the shear, the force falls
@@ -263,7 +264,7 @@ def rest_shape_bending_term(mesh, z_rest):
     ``z_rest`` (n,) m: energy of the curvature change x -> x - (0, 0, z_rest), i.e. the
     quadratic bending energy of ``jaxtex.sheet.energy.bending_term`` (which vanishes for
     affine maps) evaluated at x - x_rest. Membrane strains stay measured from the flat
-    reference (the seed's slopes ~ 1e-3 change the rest lengths by ~ 1e-7). z_rest = 0 is
+    reference (the seed's slopes ~ 1e-3 change the rest lengths by ~ 1e-6). z_rest = 0 is
     the flat sheet."""
     from jaxtex.solve.problem import ElementTerm
 
@@ -400,8 +401,9 @@ def shear_frame(law: sl.ShearLaw, props: SheetProperties, *, frame_side=DEFAULT_
     ``stress_free_imperfection``: False (default, the present model): the seed is a
     perturbation of the initial positions of a flat fabric (it selects the branch; a
     stable flat state pulls it out); True: the seed is the fabric's own stress-free shape
-    (bending measured from it, :func:`rest_shape_bending_term`), so it is amplified as
-    the onset nears (a smooth, imperfect bifurcation).
+    (bending measured from it, :func:`rest_shape_bending_term`), amplified as the onset
+    nears where nothing pulls it flat (a tension-free sheet: a smooth, imperfect
+    bifurcation); a pretension pulls it flat as well (N0 k^2 >> D k^4 at its wavelengths).
     """
     from jaxtex.solve.loadstep import step_loads
     from jaxtex.solve.newton import NewtonOptions, minimize
