@@ -41,7 +41,9 @@ widens the spread for every effect nor passes for an effect.
 **Screening and fits** (finite differences across solves, not the adjoint): each effect
 is solved once per parameter at a trial value (:data:`TRIAL`; ``cut_rotation`` 1 deg,
 ``placement_offset`` 3 mm, which also screens effects whose first derivative of a ring
-average vanishes by symmetry), giving the secant sensitivity; then Gauss-Newton in the
+average vanishes by symmetry), giving the secant sensitivity; the trial solves are at
+imperfection seed 0 (so that every scan of one nominal setup shares them: a gravity
+drape costs ~5 min here), the refinements at the branch's member; then Gauss-Newton in the
 effect's dimensionless scale z = (p - p_nominal) / scale (box-clipped to :data:`PRIOR`)
 with Broyden updates of the sensitivity after each new solve, ``iterations`` solves per
 effect (default 2). An effect whose trial solve and predicted Gauss-Newton step both
@@ -385,9 +387,14 @@ def _gn(Jw, rw, lo, hi):
 def fit_effect(name: str, model: DrapeModel, seed: int, features_of, base: np.ndarray,
                rw: np.ndarray, L: np.ndarray, valid: np.ndarray, length: np.ndarray,
                y: np.ndarray, centre: np.ndarray, chi2_nom: float, *,
-               iterations: int = 2) -> DrapeFit:
-    """Fit effect ``name`` (module docstring): trial solves, Gauss-Newton with Broyden
-    updates, at imperfection ``seed`` whose nominal features are ``base`` (valid ones)."""
+               iterations: int = 2, trial_seed: int | None = None,
+               trial_base: np.ndarray | None = None) -> DrapeFit:
+    """Fit effect ``name`` (module docstring): trial solves at imperfection
+    ``trial_seed`` (nominal features ``trial_base``; default ``seed``, ``base``), then
+    Gauss-Newton with Broyden updates at ``seed`` whose nominal features are ``base``
+    (valid ones)."""
+    if trial_seed is None:
+        trial_seed, trial_base = seed, base
     keys = list(PRIOR[name])
     nom = model.nominal_params(name)
     sc = np.array([float(DRAPE_EFFECTS[name]().scale()[k]) for k in keys])
@@ -400,13 +407,13 @@ def fit_effect(name: str, model: DrapeModel, seed: int, features_of, base: np.nd
     def params_of(z):
         return {k: float(p_nom[i] + z[i] * sc[i]) for i, k in enumerate(keys)}
 
-    def evaluate(z):
+    def evaluate(z, at=None, ref=None):
         nonlocal nsolve
-        st = model.solve(seed, name, params_of(z))
+        st = model.solve(seed if at is None else at, name, params_of(z))
         nsolve += 1
         if st is None:
             return None
-        f = features_of(st)[valid] - base
+        f = features_of(st)[valid] - (base if ref is None else ref)
         w = np.linalg.solve(L, np.nan_to_num(f))
         solved.append((np.array(z, float), w, st))
         return w
@@ -419,7 +426,7 @@ def fit_effect(name: str, model: DrapeModel, seed: int, features_of, base: np.nd
         if name == "gravity" and nom[k] > 5.0:
             tv = -nom[k]  # a case that states gravity: the trial is without it
         zt[i] = np.clip(tv / sc[i], lo[i], hi[i])
-        w = evaluate(zt)
+        w = evaluate(zt, trial_seed, trial_base)
         if w is not None:
             J[:, i] = w / zt[i]
             trial_moved = max(trial_moved, float(w @ w))
@@ -561,7 +568,8 @@ def diagnose_drape(model: DrapeModel, scan_points, *, name: str = "scan",
     fits = []
     for e in effects:
         fits.append(fit_effect(e, model, seed_b, feats, base, rw, sp.L, v, length, y[v],
-                               centre, chi2_nom, iterations=iterations))
+                               centre, chi2_nom, iterations=iterations, trial_seed=seeds[0],
+                               trial_base=np.nan_to_num(Fv[0])))
         f = fits[-1]
         say(f"gap: {e}: {f.params} evidence {f.evidence:.1f} shrink {f.shrink:.2f} "
             f"({model.solves} solves, {model.solve_seconds:.0f} s)")
