@@ -108,20 +108,41 @@ class RobustObjective:
         consts = base.constants
         names_, kw = self.names, self.scene_kw
 
-        def member_metric(u, shape, dcut, offset):
-            """m_e(u) (m) of one member (module docstring)."""
-            from jaxtex.metrics.wrinkles import fold_measure
-            from jaxtex.scenes import drape_states
-
+        def member_scene(u, shape, dcut, offset):
+            """Member e's DrapeScene at design coordinates u (module docstring)."""
             fab, proc = apply_design(fabric, process, from_unit(names_, u), areal_weight)
             proc = eqx.tree_at(lambda p: (p.cut_angle_deg, p.offset_m), proc,
                                (proc.cut_angle_deg + dcut, proc.offset_m + offset))
             scene = drape_scene(fab, proc, mold, constants=consts, **kw)
-            scene = eqx.tree_at(lambda s: s.imperfection_shape, scene, shape)
-            return fold_measure(drape_states(scene)[-1], mold, area)
+            return eqx.tree_at(lambda s: s.imperfection_shape, scene, shape)
 
-        self._value = jax.jit(member_metric)
-        self._value_and_grad = jax.jit(jax.value_and_grad(member_metric))
+        def metric(x):
+            from jaxtex.metrics.wrinkles import fold_measure
+
+            return fold_measure(x, mold, area)
+
+        self._scene = jax.jit(member_scene)
+        self._metric = jax.jit(metric)
+        self._metric_vg = jax.jit(jax.value_and_grad(metric))
+
+    def _member(self, u, i, grad: bool):
+        """(m_e, dm_e/du or None) of member ``i``. The value and the gradient paths build
+        the scene by the *same* compiled linearisation (``jax.vjp`` of one jitted scene
+        function), so the host solve gets bit-identical inputs on both: two separately
+        compiled programs differ in the last bits of the homogenised stiffness, and on a
+        chaotic fold landscape that alone moved a member's metric by ~1 % (measured on
+        the default problem: a CMA-ES candidate's J 4.2654 mm from the forward-only
+        program, 4.3226 mm from the gradient program at the same u)."""
+        from jaxtex.scenes import drape_states
+
+        args = self._args(i)
+        scene, pull_u = jax.vjp(lambda uu: self._scene(uu, *args), u)
+        if not grad:
+            return float(self._metric(drape_states(scene)[-1])), None
+        x, pull_x = jax.vjp(lambda s: drape_states(s)[-1], scene)
+        m, gx = self._metric_vg(x)
+        (g,) = pull_u(pull_x(gx)[0])
+        return float(m), np.asarray(g, float)
 
     def _keep(self, i):
         """Keep member ``i``'s final state (n, 3) m of its latest solve (figures)."""
@@ -142,7 +163,7 @@ class RobustObjective:
         out = []
         with one_line_errors():
             for i in range(len(self.members)):
-                out.append(float(self._value(u, *self._args(i))))
+                out.append(self._member(u, i, grad=False)[0])
                 self._keep(i)
         out = np.array(out)
         self.n_forward += len(self.members)
@@ -158,9 +179,9 @@ class RobustObjective:
         vals, grads = [], []
         with one_line_errors():
             for i in range(len(self.members)):
-                v, g = self._value_and_grad(u, *self._args(i))
-                vals.append(float(v))
-                grads.append(np.asarray(g, float))
+                v, g = self._member(u, i, grad=True)
+                vals.append(v)
+                grads.append(g)
                 self._keep(i)
         self.n_forward += len(self.members)
         self.n_adjoint += len(self.members)

@@ -153,11 +153,12 @@ def test_robust_gradient_matches_central_differences_of_the_same_objective(tiny)
     d = np.array([0.6, -0.5, 0.62])
     d /= np.linalg.norm(d)
     h = 1e-3
-    # the differences through the same compiled function (one compilation in the test)
-    fp, fm = obj.value_and_grad(u0 + h * d)["J"], obj.value_and_grad(u0 - h * d)["J"]
+    fp, fm = obj.value(u0 + h * d)["J"], obj.value(u0 - h * d)["J"]
     fd = (fp - fm) / (2 * h)
     assert float(ev["grad"] @ d) == pytest.approx(fd, rel=2e-3)
-    # and the mean is the mean of the members' own values
+    # the forward-only path solves the very same scene (bit-identical inputs), and J is
+    # the mean of the members' own values
+    assert obj.value(u0)["J"] == ev["J"]
     assert ev["J"] == pytest.approx(float(np.mean(ev["values"])), rel=1e-14)
 
 
