@@ -285,8 +285,9 @@ def run_study(fabric, process, mold, names, out, *, scene_kw: dict, ensemble: in
             "members_baseline": (1e3 * np.asarray(bl["values"])).tolist(),
             "members_optimized": (1e3 * np.asarray(best["values"])).tolist(),
             "gradient_statistics_baseline": bl.get("gradient_statistics"),
-            "iterations": len(res["history"]) - 1,
-            "trials": sum(h["kind"] != "start" for h in res["history"]),
+            "iterations": sum(h["kind"] in ("accepted", "rejected", "failed")
+                              for h in res["history"]),
+            "fallbacks": sum(h["kind"] == "cmaes" for h in res["history"]),
             "history": [{**h, "J_mm": 1e3 * h["J"]} for h in res["history"]],
             "forward_drapes": obj.n_forward, "adjoints": obj.n_adjoint,
             "seconds_forward_drape": forward_seconds(),

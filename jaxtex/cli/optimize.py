@@ -125,6 +125,7 @@ def run(args) -> int:
     imp = "-" if s["improvement"] is None else f"{100 * s['improvement']:.1f} %"
     print(f"improvement {imp} "
           f"({'beyond' if s['significant'] else 'within'} twice the spread), "
-          f"{s['iterations']} evaluations, {s['forward_drapes']} forward drapes, "
+          f"{s['iterations']} gradient trials, {s['fallbacks']} CMA-ES fallbacks, "
+          f"{s['forward_drapes']} forward drapes, "
           f"{s['seconds']:.0f} s; {args.out}/summary.json")
     return 0
