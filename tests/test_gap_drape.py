@@ -199,28 +199,27 @@ def test_cli_bad_drape_case_is_one_line_and_writes_nothing(tmp_path, capsys, bad
 
 
 @pytest.mark.slow
-def test_tiny_blind_drape_diagnosis_finds_a_planted_offset_and_a_control_is_none(tmp_path):
-    # a small setup (seed physics, 10 mm, 3 members): a 6 mm placement offset planted on
-    # a finer mesh with another seed is found; a control (no effect) is "none"
+def test_tiny_blind_drape_control_is_none_and_the_report_follows_the_spec(tmp_path):
+    # a nominal specimen (no effect) drawn on a finer mesh with another imperfection seed,
+    # scanned with artefacts, against a small ensemble (4 members, seed physics, 10 mm):
+    # within the spread, so "none"; the report carries the spec's keys and files. (A
+    # planted effect is scored by the self-test, benchmarks/results/gap_selftest_drape.json;
+    # ~5 min here on a loaded CPU, hence slow.)
     from jaxtex.gap import selftest_drape as sd
     from jaxtex.gap.drape_case import run_drape_gap
 
     cache = str(tmp_path / "cache")
     gen = sd.generator_model(cache_dir=cache)
-    rng = np.random.default_rng(5)
-    reports = {}
-    for label, eff, params in (("offset", "placement_offset", {"dx": 6e-3, "dy": -2e-3}),
-                               ("control", None, None)):
-        st = gen.solve(1001, eff, params)
-        sd.write_case(tmp_path / label, sd.synth_scan(st, rng), label)
-        rep, _ = run_drape_gap(tmp_path / label, tmp_path / label / "out" / "report.json",
-                               cache_dir=cache, ensemble_size=4, iterations=1)
-        reports[label] = rep
-    r = reports["offset"]
-    assert r["diagnosis"] == "placement_offset"
-    best = r["candidates"][0]["params"]
-    assert abs(best["dx"] - 6e-3) < 2.5e-3 and abs(best["dy"] + 2e-3) < 2.5e-3
-    assert reports["control"]["diagnosis"] == "none"
-    saved = json.loads((tmp_path / "offset" / "out" / "report.json").read_text())
-    assert saved["simulated"]["nominal"] == "nominal.ply"
-    assert (tmp_path / "offset" / "out" / "nominal.ply").stat().st_size > 0
+    sd.write_case(tmp_path / "control", sd.synth_scan(gen.solve(1001),
+                                                      np.random.default_rng(5)), "control")
+    out = tmp_path / "control" / "out" / "report.json"
+    rep, _ = run_drape_gap(tmp_path / "control", out, cache_dir=cache, ensemble_size=4,
+                           iterations=1, effects=("anisotropy", "cut_rotation"))
+    assert rep["diagnosis"] == "none"
+    saved = json.loads(out.read_text())
+    for key in ("case", "test", "metric", "gap_nominal", "spread", "where", "candidates",
+                "diagnosis", "simulated", "holdout"):
+        assert key in saved
+    assert abs(sum(w["share"] for w in saved["where"]) - 1.0) < 1e-9
+    assert {c["effect"] for c in saved["candidates"]} == {"anisotropy", "cut_rotation"}
+    assert (out.parent / "nominal.ply").stat().st_size > 0

@@ -41,14 +41,18 @@ widens the spread for every effect nor passes for an effect.
 **Screening and fits** (finite differences across solves, not the adjoint): each effect
 is solved once per parameter at a trial value (:data:`TRIAL`; ``cut_rotation`` 1 deg,
 ``placement_offset`` 3 mm, which also screens effects whose first derivative of a ring
-average vanishes by symmetry), giving the secant sensitivity; the trial solves are at
-imperfection seed 0 (so that every scan of one nominal setup shares them: a gravity
-drape costs ~5 min here), the refinements at the branch's member; then Gauss-Newton in the
-effect's dimensionless scale z = (p - p_nominal) / scale (box-clipped to :data:`PRIOR`)
-with Broyden updates of the sensitivity after each new solve, ``iterations`` solves per
-effect (default 2). An effect whose trial solve and predicted Gauss-Newton step both
-gain less than 1 nat is screened out (no further solves). The fitted point is the
-solved point of least chi2 (its gap is a real simulation, not an extrapolation).
+average vanishes by symmetry), giving the secant sensitivity, at the branch's member
+like every solve of the fit (measured on a generated case with friction 0.37 planted:
+the mu = 0.37 shift computed at the branch's member takes the chi2 from 204 to 144, the
+same shift computed at another seed, on another branch, moves the features 4x as far and
+worsens it to 514: an effect's shift is branch-dependent, so sharing trial solves across
+scans of one setup, which would save a gravity drape (~5 min here) per scan, is not
+done); then Gauss-Newton in the effect's dimensionless scale z = (p - p_nominal) / scale
+(box-clipped to :data:`PRIOR`) with Broyden updates of the sensitivity after each new
+solve, ``iterations`` solves per effect (default 2). An effect whose trial solve and
+predicted Gauss-Newton step both gain less than 1 nat is screened out (no further
+solves). The fitted point is the solved point of least chi2 (its gap is a real
+simulation, not an extrapolation).
 
 **Evidence, identifiable, diagnosis, uncertainty**: the rules of the shear half
 (:mod:`jaxtex.gap.shear`): Laplace evidence (chi2_nom - chi2_fit) / 2 - ln(V / V_post)
@@ -568,8 +572,7 @@ def diagnose_drape(model: DrapeModel, scan_points, *, name: str = "scan",
     fits = []
     for e in effects:
         fits.append(fit_effect(e, model, seed_b, feats, base, rw, sp.L, v, length, y[v],
-                               centre, chi2_nom, iterations=iterations, trial_seed=seeds[0],
-                               trial_base=np.nan_to_num(Fv[0])))
+                               centre, chi2_nom, iterations=iterations))
         f = fits[-1]
         say(f"gap: {e}: {f.params} evidence {f.evidence:.1f} shrink {f.shrink:.2f} "
             f"({model.solves} solves, {model.solve_seconds:.0f} s)")

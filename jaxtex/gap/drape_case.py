@@ -73,13 +73,14 @@ def holdout_entry(diag, model_main, other, *, cache_dir=None, element_m=None) ->
 
 def run_drape_gap(case_path, out, *, holdout=(), plot: bool = True, log=None,
                   cache_dir=None, ensemble_size=None, iterations: int = 2,
-                  element_m=None) -> tuple[dict, object]:
+                  element_m=None, effects=None) -> tuple[dict, object]:
     """Diagnose one drape case and write ``out`` (report.json), nominal.ply, best.ply and
-    report.png beside it. Returns (report dict, diagnosis)."""
+    report.png beside it. ``effects``: the effect names to try (default every drape
+    effect of the spec). Returns (report dict, diagnosis)."""
     import time
 
     from jaxtex.gap.case import json_safe
-    from jaxtex.gap.drape import ELEMENT_M, ENSEMBLE_SIZE, diagnose_drape, model_of_case
+    from jaxtex.gap.drape import EFFECTS, ELEMENT_M, ENSEMBLE_SIZE, diagnose_drape, model_of_case
     from jaxtex.io.ply import write_ply
 
     say = log or (lambda s: None)
@@ -91,7 +92,8 @@ def run_drape_gap(case_path, out, *, holdout=(), plot: bool = True, log=None,
     say(f"gap: {case.name}: drape scan of {len(pts)} points")
     K = ensemble_size or ENSEMBLE_SIZE
     diag, meas = diagnose_drape(model, pts, name=case.name, ensemble_size=K,
-                                iterations=iterations, log=say)
+                                iterations=iterations, log=say,
+                                effects=EFFECTS if effects is None else tuple(effects))
     rep = diag.report()
     best = diag.best()
     rep["simulated"] = {"nominal": "nominal.ply",
