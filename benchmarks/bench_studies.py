@@ -1,7 +1,9 @@
 """The preprint's design studies (`jaxtex study`, optimize/studies.py) and its published
 trends, checked on ensembles (issue 12):
 
-1. ``sphere``: lower shear stiffness lowers the fold amplitude on the sphere;
+1. ``shear``: lower shear stiffness lowers the fold amplitude (the preprint shows it on
+   the sphere, which is not a study here: optimize/studies.py; checked on the punch and
+   die at cut angle 0);
 2. ``bending``: higher bending stiffness gives fewer, larger folds (the flange spectrum's
    fold number falls, its amplitude rises);
 3. ``shear`` at the reference a1212/a1111 = 3/1000: the cut angle turns the fold pattern
@@ -10,7 +12,7 @@ trends, checked on ensembles (issue 12):
    the flange spectrum power rises) -- measured and reported, the direction is not
    checked.
 
-    python benchmarks/bench_studies.py [--studies sphere,bending,shear,inclusions]
+    python benchmarks/bench_studies.py [--studies bending,shear,inclusions]
         [--seeds 3] [--element 10mm] [--workers 1] [--runs DIR]
 
 The member drapes run (resumably) in ``--runs`` (default benchmarks/runs/studies/<name>,
@@ -33,7 +35,7 @@ import time
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 # the shear study at the reference ratio only: the cut-angle trend
-SUBSETS = {"shear": {"shear-ratio": [3e-3]}}
+SUBSETS = {"shear": {"shear-ratio": [3e-3, 3e-4]}}
 
 
 def _stat(report, label_key, metric):
@@ -56,11 +58,13 @@ def _verdict(a, b, sign: int) -> str:
 
 def trends(reports: dict) -> list[dict]:
     rows = []
-    if "sphere" in reports:
-        s = _stat(reports["sphere"], "shear-ratio", "max_fold_amplitude_m")
-        rows.append({"trend": "lower shear stiffness lowers fold amplitude on the sphere",
-                     "study": "sphere", "metric": "max_fold_amplitude_m", "by_value": s,
-                     "verdict": _verdict(s[0], s[-1], -1)})
+    if "shear" in reports:
+        s = _stat(reports["shear"], "shear-ratio", "max_fold_amplitude_m")
+        cut0 = [v for v, c in zip(s, reports["shear"]["cells"], strict=True)
+                if c["cell"]["cut-angle"] == 0]
+        rows.append({"trend": "lower shear stiffness lowers fold amplitude (punch and die, "
+                     "cut 0)", "study": "shear", "metric": "max_fold_amplitude_m",
+                     "by_value": cut0, "verdict": _verdict(cut0[0], cut0[-1], -1)})
     if "bending" in reports:
         r = reports["bending"]
         n = _stat(r, "bending-scale", "spectrum_fold_number_flange")
@@ -74,7 +78,7 @@ def trends(reports: dict) -> list[dict]:
     if "shear" in reports:
         o = [(c["cell"]["cut-angle"], c["statistics"]["fold_orientation_deg"]["mean"],
               c["statistics"]["fold_orientation_deg"]["sd"])
-             for c in reports["shear"]["cells"]]
+             for c in reports["shear"]["cells"] if c["cell"]["shear-ratio"] == 3e-3]
         # the turn of the pattern relative to the 0 deg cut, folded into [-45, 45)
         turn = [(v, None if m is None or o[0][1] is None else
                  (m - o[0][1] + 45.0) % 90.0 - 45.0, sd) for v, m, sd in o]
@@ -97,7 +101,7 @@ def main(argv=None) -> int:
     from optimize.studies import STUDIES, run_study, study_table
 
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--studies", default="sphere,bending,shear,inclusions")
+    ap.add_argument("--studies", default="bending,shear,inclusions")
     ap.add_argument("--seeds", type=int, default=3)
     ap.add_argument("--element", default="10mm")
     ap.add_argument("--workers", type=int, default=1)

@@ -7,7 +7,10 @@ parallel, resumable, single-threaded workers; folders ``OUT/<cell>_seed<k>``):
 (a) ``shear``: a1212/a1111 (reference 3/1000, decreasing) x cut angle 0/10/20/30 deg,
     punch and die;
 (b) ``anisotropy``: a1111/a2222 x cut angle, punch and die;
-(c) ``sphere``: a sheet pressed over a rigid sphere with decreasing a1212/a1111;
+(c) the sheet over a rigid sphere with decreasing shear stiffness is not built as a
+    study: it is a BDF1 gravity drape over seconds with the centre node held
+    (benchmarks/bench_peer_sphere.py, minutes per member), which ``jaxtex drape`` does not
+    expose (its ``--mold sphere`` presses a ball onto a plate);
 (d) ``bending``: bending stiffness D x 1, 4, 16, 64;
 (e) ``inclusions``: 0, 1 x 1, 2 x 2, 3 x 3 stiff square inclusions (A and D x 10, half the
     tile side) in sample A (the drape half of the preprint's study; its shear-frame half
@@ -47,8 +50,6 @@ STUDIES: dict[str, dict[str, Any]] = {
     "anisotropy": {"axes": {"anisotropy": [1.0, 2.0, 4.0], "cut-angle": [0, 10, 20, 30]},
                    "base": {"mold": "punch_die"},
                    "doc": "a1111/a2222 x cut angle, punch and die"},
-    "sphere": {"axes": {"shear-ratio": [3e-3, 1e-3, 3e-4, 1e-4]}, "base": {"mold": "sphere"},
-               "doc": "a sheet over a rigid sphere with decreasing a1212/a1111"},
     "bending": {"axes": {"bending-scale": [1.0, 4.0, 16.0, 64.0]},
                 "base": {"mold": "punch_die"}, "doc": "bending stiffness D x factor"},
     "inclusions": {"axes": {"inclusions": [0, 1, 2, 3]}, "base": {"mold": "punch_die"},

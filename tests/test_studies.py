@@ -22,7 +22,8 @@ from optimize.studies import (
 
 
 def test_every_study_of_the_issue_is_a_grid():
-    assert set(STUDIES) == {"shear", "anisotropy", "sphere", "bending", "inclusions"}
+    # the preprint's (a), (b), (d), (e); (c), over a sphere, is not a study (module doc)
+    assert set(STUDIES) == {"shear", "anisotropy", "bending", "inclusions"}
     g = cells("shear")
     assert len(g) == 3 * 4 and g[0] == {"shear-ratio": 3e-3, "cut-angle": 0}
     assert g[1] == {"shear-ratio": 3e-3, "cut-angle": 10}  # first axis slowest

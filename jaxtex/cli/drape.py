@@ -52,6 +52,12 @@ def add_scene_options(p, *, cut=0.0, offset="0,0", physics="experiment", tool_fr
     p.add_argument("--offset", default=offset,
                    help=f"placement offset dx,dy of the specimen centre (default {offset}), "
                    "e.g. 10mm,5mm")
+    p.add_argument("--holder-pressure", type=float, default=None,
+                   help="blank-holder pressure on the flange, Pa (default: the case's, "
+                   "else none)")
+    p.add_argument("--holder", default="pressure", choices=["pressure", "plate"],
+                   help="blank holder as a dead-load pressure on the flange nodes "
+                   "(default) or as a rigid plate pressed with pressure x flange area")
     p.add_argument("--imperfection", default="0.2mm", help="seeded imperfection amplitude")
     p.add_argument("--seed", type=int, default=0, help="imperfection seed")
     p.add_argument("--self-contact", default=None, help="self-contact thickness, e.g. "
@@ -163,6 +169,11 @@ def _inputs(args):
         fabric = args.sample or "A"
         name = f"sample_{fabric}"
         proc = {}
+    if getattr(args, "holder_pressure", None) is not None:
+        if not (math.isfinite(args.holder_pressure) and args.holder_pressure >= 0):
+            raise JaxtexError(f"--holder-pressure must be a pressure >= 0 in Pa, got "
+                              f"{args.holder_pressure}")
+        bhp = args.holder_pressure
     if args.side is not None:
         side = parse_length(args.side, "--side")
     if args.stroke is not None:
@@ -172,7 +183,8 @@ def _inputs(args):
             raise JaxtexError(f"--cut-angle must be finite, got {args.cut_angle}")
         cut = args.cut_angle
     if args.mold == "punch_die":
-        mold = punch_die(blank_holder_pressure=bhp, **geo)
+        mold = punch_die(blank_holder_pressure=bhp, holder=getattr(args, "holder", "pressure"),
+                         **geo)
     else:
         mold = sphere(radius=geo["punch_radius"], stroke=geo["stroke"], below=False,
                       with_plate=True)

@@ -106,11 +106,12 @@ def push_out(x, t, mold, gap):
 
 def nodal_contact_energy(x, area, t, mold, kappa, gap, delta):
     """Contact energy (J) of one node ``x`` (3,) of lumped area ``area`` against every
-    body (:func:`penalty_density`) plus the blank-holder pressure work: the nodal term
-    of the drape scenes."""
+    body (:func:`penalty_density`) plus the blank-holder pressure work (a dead-load
+    holder; a rigid-plate holder is a host term, :mod:`jaxtex.mold.holder_plate`): the
+    nodal term of the drape scenes."""
     dist = mold.sdf(x, t)  # (nb,)
     E = kappa * area * jnp.sum(penalty_density(gap - dist, delta))
-    if mold.has_blank_holder:
+    if mold.has_blank_holder and not mold.holder_plate:
         r = jnp.sqrt(x[0] ** 2 + x[1] ** 2 + 1e-30)
         s = jax.nn.sigmoid((r - mold.holder_inner_radius) / 2e-3)
         E = E + mold.blank_holder_pressure * area * s * x[2]

@@ -153,9 +153,11 @@ class Mold(eqx.Module):
 
     ``sdf(x, t)`` returns the signed distances (n_bodies, ...) of points ``x`` at load
     ``t``; ``displacement(t)`` the body translations (n_bodies, 3). The blank holder
-    is modelled as a uniform pressure ``blank_holder_pressure`` (Pa) pressing the
-    flange nodes (plan radius >= ``holder_inner_radius``) down onto the die (a dead
-    load per node, not a rigid plate); 0 switches it off.
+    presses the flange (plan radius >= ``holder_inner_radius``) with
+    ``blank_holder_pressure`` (Pa; 0 switches it off): as a dead load per node
+    (``holder_plate`` False) or as a rigid flat plate pressed with the force p x the
+    flat specimen's area beyond the inner radius, resting on whatever it touches
+    (``holder_plate`` True, :mod:`jaxtex.mold.holder_plate`).
     """
 
     bodies: tuple
@@ -164,6 +166,7 @@ class Mold(eqx.Module):
     stroke: float = eqx.field(static=True)
     blank_holder_pressure: jnp.ndarray = eqx.field(default_factory=lambda: jnp.asarray(0.0))
     holder_inner_radius: float = eqx.field(static=True, default=math.inf)
+    holder_plate: bool = eqx.field(static=True, default=False)
     reference_body: int = eqx.field(static=True, default=0)
     punch_radius: float = eqx.field(static=True, default=math.nan)
     die_radius: float = eqx.field(static=True, default=math.nan)
@@ -200,13 +203,16 @@ def punch_die(
     die_fillet: float = 0.010,
     stroke: float = 0.100,
     blank_holder_pressure: float = 0.0,
+    holder: str = "pressure",
 ) -> Mold:
     """The seed's punch-and-die mould (spec/measurement-case.md), lengths in m.
 
     Bodies: ``punch`` (hemisphere of ``punch_radius`` whose pole touches z = 0 at
     t = 0 and moves by ``stroke`` in -z) and ``die`` (fixed flat top z = 0 with a
     hemispherical cavity of ``die_radius`` and a rim fillet ``die_fillet``).
-    ``blank_holder_pressure`` in Pa (0: none). Raises JaxtexError unless all sizes
+    ``blank_holder_pressure`` in Pa (0: none), ``holder`` "pressure" (a dead load on the
+    flange nodes) or "plate" (a rigid plate pressed with that pressure times the flange
+    area). Raises JaxtexError unless all sizes
     are positive and die_radius > punch_radius.
     """
     rp = _pos("punch_radius", punch_radius)
@@ -229,6 +235,8 @@ def punch_die(
         ) from None
     if not (math.isfinite(p) and p >= 0.0):
         raise JaxtexError(f"blank_holder_pressure must be a number >= 0 in Pa, got {p!r}")
+    if holder not in ("pressure", "plate"):
+        raise JaxtexError(f"holder must be 'pressure' or 'plate', got {holder!r}")
     punch = PunchBody(offset0=_f([0.0, 0.0, rp]), travel=_f([0.0, 0.0, -st]), radius=_f(rp))
     die = DieBody(offset0=_f([0.0, 0.0, 0.0]), travel=_f([0.0, 0.0, 0.0]), radius=_f(rd),
                   fillet=_f(rf))
@@ -237,6 +245,7 @@ def punch_die(
         bodies=(punch, die), name="punch_die", body_names=("punch", "die"), stroke=st,
         blank_holder_pressure=_f(p), holder_inner_radius=(rc if p > 0.0 else math.inf),
         reference_body=1, punch_radius=rp, die_radius=rd, die_fillet=rf,
+        holder_plate=holder == "plate",
     )
 
 

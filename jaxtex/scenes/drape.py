@@ -670,6 +670,33 @@ def _passes_through(x_old, x_new, sc) -> bool:
     return sc["ipc"].step_bound(x_old, x_new) < 1.0
 
 
+def _plate_holder(scene, params, area, x0):
+    """The rigid-plate blank holder of the scene's mould (:mod:`jaxtex.mold.holder_plate`)
+    or None: pressed with p times the flat specimen's area beyond the holder's inner
+    radius (``pressure_area_m2``), through the mould contact law and offset. The die
+    carries the fabric and the fabric the plate; only a flange drawn in entirely leaves
+    nothing under it, and then it stops one element below the die top."""
+    mold = params["mold"]
+    p = float(mold.blank_holder_pressure)
+    if not (mold.has_blank_holder and mold.holder_plate and p > 0):
+        return None
+    from jaxtex.mold.holder_plate import PlateHolder
+
+    c = scene.constants
+    a = np.asarray(area)
+    beyond = np.hypot(x0[:, 0], x0[:, 1]) >= mold.holder_inner_radius
+    a0 = float(np.sum(a[beyond]))
+    if a0 <= 0:
+        raise JaxtexError(f"the blank holder (inner radius {mold.holder_inner_radius:.4f} m) "
+                          "covers no part of the flat specimen: a larger --side is needed")
+    plate = PlateHolder(a, kappa_N_per_m3=float(c.kappa_N_per_m3),
+                        gap_m=float(c.contact_gap_m), delta_m=float(c.penalty_smoothing_m),
+                        inner_radius_m=mold.holder_inner_radius, force_N=p * a0,
+                        z_min_m=-scene.h_m)
+    plate.pressure_area_m2 = a0
+    return plate
+
+
 # the self-contact band width per unit thickness (dhat = t/2): the thickness derivative
 # of the barrier moves dhat with t at this rate
 DHAT_PER_THICKNESS = 0.5
@@ -701,16 +728,17 @@ def _newton(problem, x0, params, load, *, gtol, max_iter, max_step, callback, he
                     admissible=admissible, host_terms=host_terms)
 
 
-def _solve_step(problem, xs, params, load, sc, *, max_iter, callback, **kw):
+def _solve_step(problem, xs, params, load, sc, *, max_iter, callback, hosts=(), **kw):
     """One load step on ``problem`` from the predictor ``xs``; with self-contact ``sc``
     the IPC barrier is a host term of the Newton solve (its candidates found at every
     evaluation, every line search bounded by its CCD), and a predictor whose straight path
     from the previous state ``load['x_prev']`` would bring the sheet closer than the
-    thickness is cut back to 0.8 of the CCD bound on that path.
+    thickness is cut back to 0.8 of the CCD bound on that path. ``hosts``: other host
+    terms (the rigid-plate blank holder).
     Returns (StepResult, the Problem, number of active self-contact pairs at the end)."""
     if sc is None:
         return _newton(problem, xs, params, load, max_iter=max_iter, callback=callback,
-                       **kw), problem, 0
+                       host_terms=tuple(hosts) or None, **kw), problem, 0
     ipc = sc["ipc"]
     x_prev = np.asarray(load["x_prev"])
     xs = np.asarray(xs)
@@ -718,7 +746,7 @@ def _solve_step(problem, xs, params, load, sc, *, max_iter, callback, **kw):
     if bound < 1.0:
         xs = x_prev + 0.8 * bound * (xs - x_prev)
     res = _newton(problem, xs, params, load, max_iter=max_iter, callback=callback,
-                  host_terms=(ipc,), **kw)
+                  host_terms=(ipc, *hosts), **kw)
     return res, problem, ipc.n_active(res.x)
 
 
@@ -765,6 +793,9 @@ def solve_drape(scene: DrapeScene, options: DrapeOptions | None = None) -> Drape
         t_c = float(scene.self_contact_m)
         self_contact = dict(thickness=t_c, tris=np.asarray(mesh.tris),
                             ipc=_self_contact_term(mesh.X, mesh.tris, t_c, h, a_max))
+
+    plate = _plate_holder(scene, params, area, x0)
+    hosts = () if plate is None else (plate,)
 
     def make_load(t, t_prev, x_prev, v_prev, lam_prev, nrm_prev, dt_k, c_scale=1.0):
         xhat = x_prev if (scene.quasi_static or dt_k is None) else x_prev + dt_k * v_prev
@@ -821,7 +852,8 @@ def solve_drape(scene: DrapeScene, options: DrapeOptions | None = None) -> Drape
         res, problem_k, n_pairs = _solve_step(
             problem, xs, params, load, self_contact, gtol=gtol if final else gtol_path,
             max_iter=opt.max_newton, max_step=mstep, callback=opt.newton_callback,
-            hessian=opt.hessian, escape_saddles=int(opt.escape_saddles) if final else 0)
+            hessian=opt.hessian, escape_saddles=int(opt.escape_saddles) if final else 0,
+            hosts=hosts)
         ok = bool(res.converged and np.all(np.isfinite(res.x)))
         return ok, (res, problem_k, n_pairs, load, dt_k, time.perf_counter() - t1, c_scale)
 
@@ -838,6 +870,8 @@ def solve_drape(scene: DrapeScene, options: DrapeOptions | None = None) -> Drape
                   converged=bool(res.converged), message=res.message,
                   stable=res.stable, saddle_escapes=int(res.saddle_escapes),
                   energy_J=float(res.energy), stage=stage["name"])
+        if plate is not None:
+            st["holder_plate_height_m"] = plate.plate_height(x)
         if self_contact is not None:
             st["self_contact_pairs"] = n_pairs
             st["self_intersecting_pairs"] = int(len(self_contact["ipc"].intersecting_pairs(x)))
@@ -928,7 +962,8 @@ def solve_drape(scene: DrapeScene, options: DrapeOptions | None = None) -> Drape
         timings=dict(compile_s=compile_s, solve_s=solve_s,
                      total_s=time.perf_counter() - t_start),
         result=int(code), status=status, settings=settings, lagged=lagged, problem=problem,
-        step_terms=step_terms, host_terms=[] if self_contact is None else [self_contact["ipc"]])
+        step_terms=step_terms,
+        host_terms=([] if self_contact is None else [self_contact["ipc"]]) + list(hosts))
 
 
 # ----------------------------------------------------------------------------- adjoint
@@ -1012,12 +1047,19 @@ def trajectory_adjoint(result: DrapeResult, loss_fn: Callable, params=None):
         c1, c2, cp = _step_vjp(result.step_problem(k - 1), X[k], X[k - 1], xkm2, params,
                                aux_of(k), lam)
         for term in result.host_terms:
-            # the self-contact barrier reads the thickness on the host: its mixed
-            # derivative d g / dt in closed form (IPCSelfContact.thickness_partials)
+            # host terms read parameters on the host: their mixed derivatives in closed
+            # form -- the self-contact barrier's d g / dt (IPCSelfContact.thickness_
+            # partials), the holder plate's d g / dp = A_0 d g / dF (PlateHolder)
             if hasattr(term, "thickness_partials") and term.thickness > 0:
                 _, dg_dt = term.thickness_partials(np.asarray(X[k]), DHAT_PER_THICKNESS)
                 cp = {**cp, "self_contact_m": cp["self_contact_m"]
                       + jnp.sum(jnp.asarray(dg_dt) * lam)}
+            if hasattr(term, "force_partials"):
+                dg_dp = term.pressure_area_m2 * term.force_partials(np.asarray(X[k]))
+                m = cp["mold"]
+                cp = {**cp, "mold": eqx.tree_at(
+                    lambda q: q.blank_holder_pressure, m,
+                    m.blank_holder_pressure + jnp.sum(jnp.asarray(dg_dp) * lam))}
         # step 1's x_{k-2} is the start state too, but its load does not depend on it
         return c1, (c2 if k >= 2 else None), cp
 
