@@ -171,6 +171,31 @@ def planted_identifiable(diag, gen, seed, effect, params, grid_feats) -> bool:
     return is_identifiable(float(w @ w), fit.occam)
 
 
+def finished_rows(out) -> list:
+    """(truth, report) of every finished case under ``out`` (the case folders' files)."""
+    rows = []
+    for folder in sorted((Path(out) / "cases").glob("case_*")):
+        t, r = folder / "truth.json", folder / "report.json"
+        if t.is_file() and r.is_file():
+            rows.append((json.loads(t.read_text()), json.loads(r.read_text())))
+    return rows
+
+
+def write_summary(out, rows, **extra) -> dict:
+    """Score ``rows`` and write ``out/selftest.json`` and ``out/selftest.png``."""
+    from jaxtex.gap.selftest import score
+
+    summary = score(rows, effects=EFFECTS)
+    summary.update(test="drape", generator={"element_m": GEN_ELEMENT_M, "setup": SETUP},
+                   **extra)
+    (Path(out) / "selftest.json").write_text(json.dumps(summary, indent=1))
+    if rows:
+        from jaxtex.plot.gap import plot_selftest
+
+        plot_selftest(summary, Path(out) / "selftest.png")
+    return summary
+
+
 def selftest_drape(out, *, n: int = 12, seed: int = 0, log=None, ensemble_size=None,
                    iterations: int = 1) -> dict:
     """Generate ``n`` drape cases and siblings under ``out``, diagnose each blind, score,
@@ -179,8 +204,6 @@ def selftest_drape(out, *, n: int = 12, seed: int = 0, log=None, ensemble_size=N
 
     from jaxtex.gap.drape import features_with
     from jaxtex.gap.drape_case import run_drape_gap
-    from jaxtex.gap.selftest import score
-
     say = log or (lambda s: None)
     out = Path(out)
     cache = str(out / "cache")
@@ -220,12 +243,5 @@ def selftest_drape(out, *, n: int = 12, seed: int = 0, log=None, ensemble_size=N
         say(f"selftest {i + 1}/{n}: planted {effect} {params} (identifiable "
             f"{truth['identifiable']}) -> {rep['diagnosis']} ({truth['seconds']:.0f} s)")
         rows.append((truth, rep))
-    summary = score(rows, effects=EFFECTS)
-    summary.update(seconds_total=time.perf_counter() - t_all, seed=seed, test="drape",
-                   n_requested=n, generator={"element_m": GEN_ELEMENT_M, "setup": SETUP})
-    (out / "selftest.json").write_text(json.dumps(summary, indent=1))
-    if rows:
-        from jaxtex.plot.gap import plot_selftest
-
-        plot_selftest(summary, out / "selftest.png")
-    return summary
+    return write_summary(out, rows, seconds_total=time.perf_counter() - t_all, seed=seed,
+                         n_requested=n)
