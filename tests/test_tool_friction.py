@@ -73,3 +73,24 @@ def test_sheet_on_a_plate_slides_at_mu_times_its_weight(settled, s):
         expected = (s - 1.0) * MU / KT
         assert expected > 10 * eps
         np.testing.assert_allclose(slip, expected, rtol=1e-6)
+
+
+def test_frictionless_slip_is_the_tangential_slide_of_new_contacts():
+    # a node that lands on a plate while moving 3 mm x 4 mm sideways slid 5 mm without
+    # friction (its normal force was zero at the step's start); one already in contact
+    # and one still in the air do not count
+    from jaxtex.mold import contact_normals
+    from jaxtex.scenes.drape import frictionless_slip
+
+    mold = plate()
+    x_prev = np.array([[0.0, 0.0, 1e-3], [0.1, 0.0, -1e-5], [0.2, 0.0, 2e-3]])
+    x = x_prev + np.array([[3e-3, 4e-3, -1e-3 - 1e-5], [7e-3, 0.0, 0.0], [9e-3, 0.0, -1e-3]])
+
+    def lagged(y):
+        d = np.asarray(mold.sdf(jnp.asarray(y), 0.0))
+        return np.maximum(-d, 0.0), np.asarray(contact_normals(jnp.asarray(y), 0.0, mold))
+
+    lam_prev, _ = lagged(x_prev)
+    assert frictionless_slip(x, x_prev, lam_prev, lagged(x), mold, 0.0, 0.0) == \
+        pytest.approx(5e-3, rel=1e-12)
+    assert frictionless_slip(x_prev, x_prev, lam_prev, lagged(x_prev), mold, 0.0, 0.0) == 0.0

@@ -332,6 +332,9 @@ def write_outputs(res, out_dir, *, name: str = "drape", vtu: bool = True) -> dic
         # the flat start's own placement rotation is not a turn of the sheet on the die
         "rotation_about_axis_deg": median_azimuth_change_deg(X0, final),
         "plan_rotation_least_squares_deg": plan_rotation_deg(X0, final),
+        # new tool contacts slide without friction for one step (lagged normal forces)
+        "max_frictionless_slip_m": max((s["frictionless_slip_m"] for s in res.step_stats
+                                        if "frictionless_slip_m" in s), default=None),
         "max_penetration_m": float(np.max(res.max_penetration_m))
         if len(res.max_penetration_m) else 0.0,
         "punch_force_N": float(res.contact_force_N[-1, 0, 2]) if len(res.states) else 0.0,

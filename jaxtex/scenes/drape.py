@@ -670,6 +670,22 @@ def _passes_through(x_old, x_new, sc) -> bool:
     return sc["ipc"].step_bound(x_old, x_new) < 1.0
 
 
+def frictionless_slip(x, x_prev, lam_prev, lagged_new, mold, t_prev, t) -> float:
+    """Largest tangential slip (m) over a load step, relative to the tool it touches at
+    the end, of the nodes that came into contact during the step: the friction term
+    lags the normal forces of the step's start, so those nodes slid without friction."""
+    lam_new, nrm = (np.asarray(a) for a in lagged_new)
+    new = (np.asarray(lam_prev).sum(0) <= 0) & (lam_new.sum(0) > 0)
+    if not np.any(new):
+        return 0.0
+    b = np.argmax(lam_new, axis=0)[new]
+    move = np.asarray(mold.displacement(t)) - np.asarray(mold.displacement(t_prev))
+    u = (x - x_prev)[new] - move[b]
+    n = nrm[b, np.nonzero(new)[0]]
+    ut = u - np.sum(u * n, axis=1, keepdims=True) * n
+    return float(np.max(np.linalg.norm(ut, axis=1)))
+
+
 def _plate_holder(scene, params, area, x0):
     """The rigid-plate blank holder of the scene's mould (:mod:`jaxtex.mold.holder_plate`)
     or None: pressed with p times the flat specimen's area beyond the holder's inner
@@ -872,6 +888,10 @@ def solve_drape(scene: DrapeScene, options: DrapeOptions | None = None) -> Drape
                   energy_J=float(res.energy), stage=stage["name"])
         if plate is not None:
             st["holder_plate_height_m"] = plate.plate_height(x)
+        lagged_new = lagged_at(x, t_try)
+        if scene.tool_friction_term:
+            st["frictionless_slip_m"] = frictionless_slip(
+                x, x_prev, st_["lagged"][0], lagged_new, mold, t_prev, t_try)
         if self_contact is not None:
             st["self_contact_pairs"] = n_pairs
             st["self_intersecting_pairs"] = int(len(self_contact["ipc"].intersecting_pairs(x)))
@@ -888,7 +908,7 @@ def solve_drape(scene: DrapeScene, options: DrapeOptions | None = None) -> Drape
         st_.update(x_pp=x_prev if len(states) > 1 else None,
                    t_pp=t_prev if len(states) > 1 else 0.0, x=x,
                    v=(x - x_prev) / dt_k if dt_k else np.zeros_like(x),
-                   lagged=lagged_at(x, t_try))
+                   lagged=lagged_new)
         if reached:
             requested.append(len(states) - 1)
             if bar is not None:
