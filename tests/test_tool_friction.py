@@ -94,3 +94,24 @@ def test_frictionless_slip_is_the_tangential_slide_of_new_contacts():
     assert frictionless_slip(x, x_prev, lam_prev, lagged(x), mold, 0.0, 0.0) == \
         pytest.approx(5e-3, rel=1e-12)
     assert frictionless_slip(x_prev, x_prev, lam_prev, lagged(x_prev), mold, 0.0, 0.0) == 0.0
+
+
+def test_a_frictionless_slip_limit_refines_the_load_steps_until_it_holds():
+    # the small drape of the gradient tests; with a limit below its free slip the press
+    # steps are cut until every new contact slid less than the limit (or the step is
+    # 1/32 of an increment)
+    from drape_setup import KW, MOLD, PROC
+
+    from jaxtex.scenes import drape_scene
+    from jaxtex.scenes.drape import DrapeOptions, solve_drape
+
+    scene = drape_scene(BAL, PROC, MOLD, **dict(KW, n_steps=2))
+    free = solve_drape(scene, DrapeOptions(progress=False))
+    slip = max(s["frictionless_slip_m"] for s in free.step_stats)
+    assert slip > 0
+    lim = 0.3 * slip
+    held = solve_drape(scene, DrapeOptions(progress=False, max_frictionless_slip_m=lim))
+    assert held.completed and len(held.step_stats) > len(free.step_stats)
+    dt = np.diff(np.r_[0.0, held.loads])
+    for s, d in zip(held.step_stats, dt, strict=True):
+        assert s["frictionless_slip_m"] <= lim or d <= 1.0 / (32 * 2) + 1e-12

@@ -537,7 +537,11 @@ class DrapeOptions:
     ('secant' or 'previous'), ``max_step_m`` Newton step cap per node (default h/2),
     ``escape_saddles`` saddle escapes at the final state, ``progress`` a tqdm bar,
     ``callback(k, x, stats)`` after each accepted step, ``newton_callback(dict)`` per
-    Newton iteration, ``keep_lagged`` keep what the adjoint needs.
+    Newton iteration, ``keep_lagged`` keep what the adjoint needs,
+    ``max_frictionless_slip_m`` (with tool friction) a press step whose new tool contacts
+    slid farther than this without friction (:func:`frictionless_slip`: the friction
+    term lags the normal forces of the step's start) is cut back, down to 1/32 of a load
+    increment; None (default) accepts any.
     """
 
     max_newton: int = 300
@@ -550,6 +554,7 @@ class DrapeOptions:
     callback: Callable[[int, np.ndarray, dict], Any] | None = None
     newton_callback: Callable[[dict], Any] | None = None
     keep_lagged: bool = True
+    max_frictionless_slip_m: float | None = None
 
 
 @dataclasses.dataclass
@@ -871,6 +876,12 @@ def solve_drape(scene: DrapeScene, options: DrapeOptions | None = None) -> Drape
             hessian=opt.hessian, escape_saddles=int(opt.escape_saddles) if final else 0,
             hosts=hosts)
         ok = bool(res.converged and np.all(np.isfinite(res.x)))
+        lim = opt.max_frictionless_slip_m
+        if (ok and lim is not None and scene.tool_friction_term
+                and t_try - t_prev > 1.0 / (32 * n_steps)):
+            slip = frictionless_slip(res.x, x_prev, st_["lagged"][0], lagged_at(res.x, t_try),
+                                     mold, t_prev, t_try)
+            ok = slip <= lim
         return ok, (res, problem_k, n_pairs, load, dt_k, time.perf_counter() - t1, c_scale)
 
     def accept(t_prev, t_try, payload, cut, reached):
