@@ -163,3 +163,20 @@ def test_process_is_held_by_tree_at(scene):
     assert jax.tree_util.tree_structure(e) == jax.tree_util.tree_structure(scene)
     assert float(e.process.offset_m[0]) == pytest.approx(0.005)
     assert eqx.tree_equal(e.mesh, scene.mesh)
+
+
+def test_gradient_with_barrier_pairs_active_holds_the_barrier_stiffness(scene):
+    # 132 self-contact pairs act (AWAY's thickness); the membrane stiffness moves the
+    # solve, while the barrier's stiffness, a solver constant of the scene, stays put in
+    # the differences as in the adjoint (before it was a_max of the perturbed material:
+    # the two disagreed)
+    sc = DRAPE_EFFECTS["self_contact"](**AWAY["self_contact"]).apply(scene)
+
+    def f(s):
+        return metric(drape_states(eqx.tree_at(lambda q: q.material.A, sc,
+                                               sc.material.A * s)))
+
+    g = float(jax.grad(f)(jnp.asarray(1.0)))
+    h = 1e-4
+    fd = (float(f(1.0 + h)) - float(f(1.0 - h))) / (2 * h)
+    assert abs(fd) > 0 and g == pytest.approx(fd, rel=1e-4)
