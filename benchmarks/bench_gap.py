@@ -98,7 +98,7 @@ def drape(args):
     s.update(wall_seconds_this_run=time.perf_counter() - t0, cpu_count=os.cpu_count(),
              ensemble_size=gd.ENSEMBLE_SIZE, element_m=gd.ELEMENT_M,
              generator_element_m=GEN_ELEMENT_M, physics=gd.PHYSICS,
-             fit_iterations=1, machine="2-core CPU shared with other work (loaded)")
+             fit_iterations=2, machine="2-core CPU shared with other work (loaded)")
     with open(os.path.join(res, "gap_selftest_drape.json"), "w") as fh:
         json.dump(s, fh, indent=1)
     if os.path.isfile(os.path.join(work, "selftest.png")):

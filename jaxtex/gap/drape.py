@@ -39,10 +39,10 @@ the same imperfection with and without the effect). So a minority branch neither
 widens the spread for every effect nor passes for an effect.
 
 **Screening and fits** (finite differences across solves, not the adjoint): each effect
-is solved once per parameter at one or two trial values (:data:`TRIAL`: friction 0.15
-and 0.35, anisotropy ratio 1.25 and 0.8, because both act nonlinearly: on a generated
-case with mu = 0.37 planted a 0.2 trial gained nothing and 0.37 gained 30 nats;
-``cut_rotation`` 1 deg,
+is solved once per parameter at one to four trial values (:data:`TRIAL`: friction 0.15
+and 0.35, anisotropy ratio 1.25 and 0.8, cut_rotation +-1 and +-4 deg, because they act
+nonlinearly: on a generated case with mu = 0.37 planted a 0.2 trial gained nothing and
+0.37 gained 30 nats, and a 5.5 deg rotation was fitted as 0.9 deg from a 1 deg trial;
 ``placement_offset`` 3 mm, which also screens effects whose first derivative of a ring
 average vanishes by symmetry), giving the secant sensitivity, at the branch's member
 like every solve of the fit (measured on a generated case with friction 0.37 planted:
@@ -107,7 +107,7 @@ PRIOR = {"tool_friction": {"mu": (0.0, 0.6)}, "gravity": {"g": (0.0, 12.0)},
          "placement_offset": {"dx": (-0.01, 0.01), "dy": (-0.01, 0.01)},
          "anisotropy": {"ratio": (0.5, 2.0)}}
 TRIAL = {"tool_friction": {"mu": (0.15, 0.35)}, "gravity": {"g": (9.81,)},
-         "cut_rotation": {"angle_deg": (1.0,)},
+         "cut_rotation": {"angle_deg": (1.0, -1.0, 4.0, -4.0)},
          "placement_offset": {"dx": (3e-3,), "dy": (3e-3,)},
          "anisotropy": {"ratio": (0.25, -0.2)}}
 

@@ -197,7 +197,7 @@ def write_summary(out, rows, **extra) -> dict:
 
 
 def selftest_drape(out, *, n: int = 12, seed: int = 0, log=None, ensemble_size=None,
-                   iterations: int = 1) -> dict:
+                   iterations: int = 2) -> dict:
     """Generate ``n`` drape cases and siblings under ``out``, diagnose each blind, score,
     write ``out/selftest.json`` and ``out/selftest.png``. Returns the summary."""
     import time
