@@ -53,7 +53,16 @@ def _child(a) -> int:
     scene = drape_scene(d["fabric"], d["process"], d["mold"], **d["scene_kw"])
     t_stop = None if a.max_seconds is None else time.perf_counter() + a.max_seconds
 
+    t0 = time.perf_counter()
+
     def stop(k, x, st):
+        # progress after every accepted step: what is known if the run is killed
+        with open(a.child + ".progress", "w") as fh:
+            json.dump(dict(element=a.element, steps=k + 1, t=st["t"], stage=st["stage"],
+                           newton_iterations=st["newton_iterations"],
+                           seconds_since_start=time.perf_counter() - t0,
+                           peak_rss_MiB=resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+                           / 1024.0, loadavg=os.getloadavg()), fh)
         if t_stop is not None and time.perf_counter() > t_stop:
             raise KeyboardInterrupt  # solve_drape keeps the states so far
 
@@ -151,13 +160,13 @@ def main(argv=None) -> int:
     tmp = os.path.join(RESULTS, ".bench_experiment_speed")
     os.makedirs(tmp, exist_ok=True)
     for i, p in enumerate(plan):
-        rec_path = os.path.join(tmp, f"run{i}.json")
+        rec_path = os.path.join(tmp, f"run_{a.tag}{a.element}_{i}.json")
         cmd = [sys.executable, __file__, "--child", rec_path, "--element", a.element,
                "--states-out", os.path.join(tmp, f"final_{a.tag or 'run'}{i}.npy")]
         if not p["self_contact"]:
             cmd.append("--no-self-contact")
         if p["profile"]:
-            cmd += ["--profile-out", os.path.join(tmp, "profile.prof")]
+            cmd += ["--profile-out", os.path.join(tmp, f"profile_{a.tag}.prof")]
         if a.max_seconds is not None:
             cmd += ["--max-seconds", str(a.max_seconds)]
         if a.side:
@@ -169,7 +178,7 @@ def main(argv=None) -> int:
         rec.update(tag=a.tag, started=time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()))
         runs.append(rec)
         if p["profile"]:
-            _write_profile(rec, os.path.join(tmp, "profile.prof"),
+            _write_profile(rec, os.path.join(tmp, f"profile_{a.tag}.prof"),
                            os.path.join(os.path.dirname(a.out), "profile_experiment.json"))
         _write(a.out, runs)
     _table(runs)
