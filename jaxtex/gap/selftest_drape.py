@@ -27,8 +27,10 @@ parameters, imperfection seed 2000 + case, its own scan artefacts), its ``--hold
 
 **Identifiable** (known to the generator): the planted effect's shift of the clean
 features of the generator's specimen (with minus without the effect, same seed, fine
-mesh) under the diagnosis' spread, with the Occam factor of the diagnosis' fit of that
-effect: :func:`jaxtex.gap.shear.is_identifiable`, the rule the candidates follow.
+mesh) under the diagnosis' spread: beyond the 99 % point of chi-square with n features
+(the diagnosis' rule for a nominal gap: one specimen's shift carries its own fold-branch
+change) and :func:`jaxtex.gap.shear.is_identifiable` with the Occam factor of the
+diagnosis' fit of that effect (the candidates' rule).
 
 **Scores**: :func:`jaxtex.gap.selftest.score` (confusion matrix, top-1/top-2, controls
 "none", non-identifiable called "none", median shrink, holdout, one-sigma coverage) into
@@ -154,21 +156,28 @@ def _lock(folder: Path) -> bool:
     return True
 
 
-def planted_identifiable(diag, gen, seed, effect, params, grid_feats) -> bool:
-    """Whether the planted effect moves the generator specimen's clean features beyond
-    the diagnosis' spread (module docstring)."""
+def planted_identifiable(diag, gen, seed, effect, params, grid_feats) -> tuple[bool, float]:
+    """(identifiable, d^2): whether the planted effect moves the generator specimen's
+    clean features beyond the diagnosis' spread (module docstring), and the Mahalanobis
+    d^2 of that shift. Beyond the spread means both the diagnosis' rule for a nominal gap
+    (d^2 above the 99 % point of chi-square with n features: a single specimen's shift
+    carries its own fold-branch change, which alone reads as d^2 ~ n) and the candidates'
+    rule (:func:`jaxtex.gap.shear.is_identifiable` with the Occam factor of the fit)."""
     from jaxtex.gap.shear import is_identifiable
 
     if effect == "none":
-        return False
+        return False, 0.0
     s0, s1 = gen.solve(seed), gen.solve(seed, effect, params)
     if s0 is None or s1 is None:
-        return False
+        return False, float("nan")
     v = diag.spread.valid
     d = np.nan_to_num(grid_feats(s1)[v] - grid_feats(s0)[v])
     w = np.linalg.solve(diag.spread.L, d)
+    d2 = float(w @ w)
+    n = int(v.sum())
     fit = next(f for f in diag.fits if f.effect == effect)
-    return is_identifiable(float(w @ w), fit.occam)
+    beyond = d2 > n + 2.33 * math.sqrt(2.0 * n)
+    return bool(beyond and is_identifiable(d2, fit.occam)), d2
 
 
 def finished_rows(out) -> list:
@@ -236,8 +245,9 @@ def selftest_drape(out, *, n: int = 12, seed: int = 0, log=None, ensemble_size=N
                                   ensemble_size=ensemble_size, iterations=iterations)
         truth = {"effect": effect, "params": params, "generator_seed": g_seed,
                  "generator_element_m": GEN_ELEMENT_M, "seconds": time.perf_counter() - t0}
-        truth["identifiable"] = planted_identifiable(
+        truth["identifiable"], truth["shift_d2"] = planted_identifiable(
             diag, gen, g_seed, effect, params, features_with(diag.grid, gen.mold))
+        truth["n_features"] = diag.n_features
         truth_p.write_text(json.dumps(truth, indent=1))
         (folder / ".lock").unlink(missing_ok=True)
         say(f"selftest {i + 1}/{n}: planted {effect} {params} (identifiable "
