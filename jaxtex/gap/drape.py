@@ -561,7 +561,11 @@ def diagnose_drape(model: DrapeModel, scan_points, *, name: str = "scan",
         idx = [i for i, b in enumerate(sp.labels) if b == lab]
         if not idx:
             continue
-        c = np.nanmedian(Fv[idx], axis=0)
+        with np.errstate(all="ignore"):
+            c = np.nanmedian(Fv[idx], axis=0)
+        # a feature that none of the branch's members has: the ensemble's median (finite
+        # on every valid feature), never a NaN in the gap
+        c = np.where(np.isfinite(c), c, np.nanmedian(Fv, axis=0))
         w = np.linalg.solve(sp.L, np.nan_to_num(y[v] - c))
         chi = float(w @ w) + 2.0 * math.log(ensemble_size / len(idx))
         if best_b is None or chi < best_b[0]:
