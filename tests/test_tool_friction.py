@@ -115,3 +115,33 @@ def test_a_frictionless_slip_limit_refines_the_load_steps_until_it_holds():
     dt = np.diff(np.r_[0.0, held.loads])
     for s, d in zip(held.step_stats, dt, strict=True):
         assert s["frictionless_slip_m"] <= lim or d <= 1.0 / (32 * 2) + 1e-12
+
+
+def test_a_friction_pass_gives_new_contacts_friction_and_keeps_the_adjoint_exact():
+    # each press step solved again with the normal forces of its own solution: no tool
+    # contact of the pass is new (all had friction), and the gradient through the
+    # passes (their lagged data a function of the step's first solution, slip from its
+    # start) matches central differences
+    import equinox as eqx
+    import jax
+    from drape_setup import MOLD, PROC, TIGHT
+    from drape_setup import draw_in as metric
+
+    from jaxtex.scenes import drape_scene, drape_states
+    from jaxtex.scenes.drape import DrapeOptions, solve_drape
+
+    scene = drape_scene(BAL, PROC, MOLD, **dict(TIGHT, friction_passes=1))
+    res = solve_drape(scene, DrapeOptions(progress=False))
+    stages = [s["stage"] for s in res.step_stats]
+    assert stages == ["press", "press-friction"] * 2
+    first = [s["frictionless_slip_m"] for s in res.step_stats if s["stage"] == "press"]
+    again = [s["frictionless_slip_m"] for s in res.step_stats if s["stage"] != "press"]
+    assert max(first) > 0 and max(again) < 0.1 * max(first)
+
+    def f(mu):
+        return metric(drape_states(eqx.tree_at(lambda q: q.process.tool_friction, scene, mu)))
+
+    g = float(jax.grad(f)(jnp.asarray(0.2)))
+    h = 1e-4
+    fd = (float(f(0.2 + h)) - float(f(0.2 - h))) / (2 * h)
+    assert abs(fd) > 0 and g == pytest.approx(fd, rel=1e-4)

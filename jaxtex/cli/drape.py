@@ -65,6 +65,10 @@ def add_scene_options(p, *, cut=0.0, offset="0,0", physics="experiment", tool_fr
                    "experiment, off in seed)")
     p.add_argument("--dynamic", action="store_true", help="BDF1 dynamics instead of "
                    "quasi-static")
+    p.add_argument("--friction-passes", type=int, default=0,
+                   help="solve each press step again N times with the tool friction's "
+                   "normal forces from its own solution (tool contacts made during a "
+                   "step then have friction in it; default 0)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(default_cut=cut, default_tool_friction=tool_friction,
                    default_gravity=gravity)
@@ -137,6 +141,7 @@ def scene_inputs(args) -> dict:
     kw = dict(side_m=side, element_m=parse_length(args.element, "--element"),
               imperfection_m=_length_or_zero(args.imperfection, "--imperfection"),
               seed=args.seed, n_steps=args.steps, quasi_static=not args.dynamic,
+              friction_passes=getattr(args, "friction_passes", 0),
               self_contact_m=None if args.self_contact is None
               else _length_or_zero(args.self_contact, "--self-contact"), physics=ph.name)
     return dict(name=name, fabric=fabric, mold=mold, process=process, scene_kw=kw)

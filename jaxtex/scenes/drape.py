@@ -141,6 +141,7 @@ class DrapeScene(eqx.Module):
     physics: str = eqx.field(static=True, default="seed")
     settle: bool = eqx.field(static=True, default=False)
     relax: bool = eqx.field(static=True, default=False)
+    friction_passes: int = eqx.field(static=True, default=0)
 
     @property
     def n_nodes(self) -> int:
@@ -242,6 +243,7 @@ def drape_scene(
     weight_rtol: float = 1e-2,
     settle: bool | None = None,
     relax: bool | None = None,
+    friction_passes: int = 0,
 ) -> DrapeScene:
     """A :class:`DrapeScene`, pure JAX in ``fabric`` and ``process``.
 
@@ -267,6 +269,11 @@ def drape_scene(
     ``relax`` (the final state re-solved without the quasi-static inertia) and the force
     tolerances (experiment with gravity: ``weight_rtol`` times the smallest nodal
     weight, N; else ``rtol * a_max * h``). An explicit value always wins.
+    ``friction_passes`` (quasi-static with tool friction): each press step is solved
+    again that many times with the friction's normal forces and normals taken from the
+    last solution instead of the step's start (slip still measured from the start), so
+    tool contacts made during a step have friction in it (IPC's lagged friction
+    iterations); 0 (default) lags them from the step's start.
     Raises JaxtexError on bad input.
     """
     if isinstance(mold, str):
@@ -280,6 +287,8 @@ def drape_scene(
                           f"to resolve the {mold.name} mould, got {element_m} m")
     if int(n_steps) != n_steps or n_steps < 1:
         raise JaxtexError(f"n_steps must be a positive integer, got {n_steps!r}")
+    if int(friction_passes) != friction_passes or friction_passes < 0:
+        raise JaxtexError(f"friction_passes must be an integer >= 0, got {friction_passes!r}")
     from jaxtex.scenes.physics import physics_preset
 
     ph = physics_preset(physics)
@@ -382,7 +391,7 @@ def drape_scene(
         # a traced thickness (a differentiated fabric) keeps the term its preset gave it
         self_contact_term=float(self_contact_m) > 0 if _concrete(self_contact_m) else True,
         side_m=side_m, h_m=h, seed=int(seed), source=source, physics=ph.name,
-        settle=settle, relax=relax)
+        settle=settle, relax=relax, friction_passes=int(friction_passes))
 
 
 def _fabric_thickness(spec, areal_density) -> Float[Array, ""]:
@@ -647,6 +656,7 @@ def scene_settings(scene: DrapeScene) -> dict:
     D = np.asarray(scene.material.D[0])
     return dict(
         physics=scene.physics, settle=scene.settle, relax=scene.relax,
+        friction_passes=scene.friction_passes,
         shear_law="unit cell (locking)" if scene.material.shear_law is not None
         else "linear a1212",
         side_m=scene.side_m, element_m=scene.h_m, h_m=scene.h_m,
@@ -884,12 +894,14 @@ def solve_drape(scene: DrapeScene, options: DrapeOptions | None = None) -> Drape
             ok = slip <= lim
         return ok, (res, problem_k, n_pairs, load, dt_k, time.perf_counter() - t1, c_scale)
 
-    def accept(t_prev, t_try, payload, cut, reached):
+    def accept(t_prev, t_try, payload, cut, reached, lag_from=None):
+        # lag_from: the step's start, from which a friction pass measures its slip
         res, problem_k, n_pairs, load, dt_k, sec, c_scale = payload
         x, x_prev = res.x, st_["x"]
         e, f, pen = _diagnostics(problem_k, x, params, load, area, t_try)
         if opt.keep_lagged:
-            lagged.append({"t": t_try, "t_prev": t_prev, "dt": dt_k, "c_scale": c_scale})
+            lagged.append({"t": t_try, "t_prev": t_prev, "dt": dt_k, "c_scale": c_scale,
+                           "friction_pass": lag_from is not None})
         st = dict(t=float(t_try), newton_iterations=int(res.iterations),
                   factorizations=int(res.factorizations),
                   failed_line_searches=int(res.failed_line_searches),
@@ -901,8 +913,9 @@ def solve_drape(scene: DrapeScene, options: DrapeOptions | None = None) -> Drape
             st["holder_plate_height_m"] = plate.plate_height(x)
         lagged_new = lagged_at(x, t_try)
         if scene.tool_friction_term:
+            x_ref = x_prev if lag_from is None else lag_from
             st["frictionless_slip_m"] = frictionless_slip(
-                x, x_prev, st_["lagged"][0], lagged_new, mold, t_prev, t_try)
+                x, x_ref, st_["lagged"][0], lagged_new, mold, t_prev, t_try)
         if self_contact is not None:
             st["self_contact_pairs"] = n_pairs
             st["self_intersecting_pairs"] = int(len(self_contact["ipc"].intersecting_pairs(x)))
@@ -949,6 +962,33 @@ def solve_drape(scene: DrapeScene, options: DrapeOptions | None = None) -> Drape
         # with a relaxation to follow, the last press step is not the final state
         return attempt(t_prev, t_try, final and not (scene.relax and staged))
 
+    passes = scene.friction_passes if (staged and scene.tool_friction_term) else 0
+
+    def press_accept(t_prev, t_try, payload, cut, reached):
+        x_a = st_["x"]
+        accept(t_prev, t_try, payload, cut, reached and passes == 0)
+        for j in range(passes):
+            # the step again from its start x_a, with the normal forces of its solution
+            res0, c_scale = payload[0], payload[6]
+            load = make_load(t_try, t_prev, x_a, np.zeros_like(x_a), *st_["lagged"], None,
+                             c_scale)
+            t1 = time.perf_counter()
+            res, problem_k, n_pairs = _solve_step(
+                problem, np.asarray(res0.x), params, load, self_contact,
+                gtol=gtol_path, max_iter=opt.max_newton, max_step=mstep,
+                callback=opt.newton_callback, hessian=opt.hessian, escape_saddles=0,
+                hosts=hosts)
+            if not (res.converged and np.all(np.isfinite(res.x))):
+                settings.setdefault("friction_pass_failures", []).append(float(t_try))
+                if reached:
+                    requested.append(len(states) - 1)
+                return
+            stage["name"] = "press-friction"
+            payload = (res, problem_k, n_pairs, load, None, time.perf_counter() - t1, c_scale)
+            accept(t_prev, t_try, payload, 0, reached and j == passes - 1,
+                   lag_from=x_a)
+            stage["name"] = "press"
+
     ts = time.perf_counter()
     code, failed = RESULTS.successful, None
     try:
@@ -961,7 +1001,8 @@ def solve_drape(scene: DrapeScene, options: DrapeOptions | None = None) -> Drape
         if code == RESULTS.successful:
             stage["name"] = "press"
             code, failed = step_loads([(k + 1) / n_steps for k in range(n_steps)],
-                                      press_attempt, accept, max_cutbacks=opt.max_cutbacks)
+                                      press_attempt, press_accept,
+                                      max_cutbacks=opt.max_cutbacks)
         if code == RESULTS.successful and scene.relax and staged:
             ok, payload = extra_step(float(loads[-1]), 0.0, "relax", True)
             if ok:
@@ -1003,6 +1044,13 @@ def solve_drape(scene: DrapeScene, options: DrapeOptions | None = None) -> Drape
 def _step_load(xkm1, xkm2, p, aux):
     """Load dict of step k as a function of the two previous states and the parameters
     (lagged contact data of x_{k-1}; BDF1 predictor xhat)."""
+    if aux.get("friction_pass"):
+        # a friction pass: normal forces of x_{k-1} (the step's first solution, at t),
+        # slip and inertia from the step's start x_{k-2}
+        lam, nrm = _lagged(xkm1, aux["t"], p["mold"], aux["area"], p["kappa"], p["gap"],
+                           p["delta"])
+        return {"t": aux["t"], "t_prev": aux["t_prev"], "x_prev": xkm2, "lam_prev": lam,
+                "nrm_prev": nrm, "xhat": xkm2, "c": aux["c_qs"] * aux["c_scale"]}
     lam, nrm = _lagged(xkm1, aux["t_prev"], p["mold"], aux["area"], p["kappa"], p["gap"],
                        p["delta"])
     if aux["qs"]:
@@ -1061,6 +1109,7 @@ def trajectory_adjoint(result: DrapeResult, loss_fn: Callable, params=None):
         return {"t": jnp.asarray(lg["t"]), "t_prev": jnp.asarray(lg["t_prev"]),
                 "area": mold_area, "c_qs": c_qs, "mesh": scene.mesh, "qs": qs,
                 "c_scale": float(lg.get("c_scale", 1.0)),
+                "friction_pass": bool(lg.get("friction_pass", False)),
                 "dt": None if qs else float(lg["dt"]),
                 "dt_prev": (float(result.lagged[k - 2]["dt"]) if (k >= 2 and not qs)
                             else None)}
