@@ -144,6 +144,10 @@ class RobustObjective:
         (g,) = pull_u(pull_x(gx)[0])
         return float(m), np.asarray(g, float)
 
+    def value_member(self, u, i: int) -> float:
+        """m_e(u) (m) of member ``i`` alone (one forward drape)."""
+        return self._member(jnp.asarray(u, jnp.float64), i, grad=False)[0]
+
     def _keep(self, i):
         """Keep member ``i``'s final state (n, 3) m of its latest solve (figures)."""
         from jaxtex.scenes import last_result
