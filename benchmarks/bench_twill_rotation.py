@@ -14,7 +14,7 @@ twill, an S twill for a Z twill). If chirality drives the turn, (2) turns by abo
 little as the plain weave and (3) turns the other way.
 
     python benchmarks/bench_twill_rotation.py [--sample B] [--element 10mm]
-        [--variants nominal,achiral,mirror]
+        [--variants nominal,achiral,mirror] [--side 250mm --stroke 50mm]
 
 Resumable: each variant's record is written to
 benchmarks/results/twill_rotation/<sample>_<variant>.json when done; the table and
@@ -44,7 +44,7 @@ def couplings_scaled(scene, factor: float):
     return eqx.tree_at(lambda s: s.material, scene, mat)
 
 
-def run_variant(sample: str, element: str, variant: str) -> dict:
+def run_variant(sample: str, element: str, variant: str, extra=()) -> dict:
     import numpy as np
 
     from jaxtex.cli import build_parser
@@ -54,7 +54,7 @@ def run_variant(sample: str, element: str, variant: str) -> dict:
     from jaxtex.scenes.drape import DrapeOptions, drape_scene, solve_drape
 
     args = build_parser().parse_args(["drape", "--sample", sample, "--element", element,
-                                       "--out", "unused"])
+                                       "--out", "unused", *extra])
     d = scene_inputs(args)
     scene = couplings_scaled(drape_scene(d["fabric"], d["process"], d["mold"],
                                          **d["scene_kw"]), VARIANTS[variant])
@@ -76,19 +76,24 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--sample", default="B")
     ap.add_argument("--element", default="10mm")
+    ap.add_argument("--side", default=None, help="specimen side (default: the drape's)")
+    ap.add_argument("--stroke", default=None, help="punch stroke (default: the drape's)")
     ap.add_argument("--variants", default="achiral,mirror,nominal")
     ap.add_argument("--out", default=os.path.join(HERE, "results"))
     a = ap.parse_args(argv)
+    extra = [f for k in ("side", "stroke") if getattr(a, k) for f in (f"--{k}", getattr(a, k))]
+    tag = "".join(f"_{getattr(a, k)}" for k in ("side", "stroke") if getattr(a, k))
     folder = os.path.join(a.out, "twill_rotation")
     os.makedirs(folder, exist_ok=True)
     rows = []
     for v in a.variants.split(","):
         if v not in VARIANTS:
             raise SystemExit(f"--variants: {v!r} is not one of {', '.join(VARIANTS)}")
-        f = os.path.join(folder, f"{a.sample}_{v}.json")
+        f = os.path.join(folder, f"{a.sample}{tag}_{v}.json")
         if not os.path.exists(f):
             print(f"{a.sample} {v} ...", flush=True)
-            rec = run_variant(a.sample, a.element, v)
+            rec = run_variant(a.sample, a.element, v, extra)
+            rec["options"] = extra
             with open(f, "w") as fh:
                 json.dump(rec, fh, indent=1)
         with open(f) as fh:
@@ -100,7 +105,7 @@ def main(argv=None) -> int:
               f"{r['rotation_about_axis_deg']:>8.2f} "
               f"{r['plan_rotation_least_squares_deg']:>8.2f} {r['fold_count']:>5} "
               f"{r['seconds']:>6.0f}")
-    with open(os.path.join(a.out, "twill_rotation.json"), "w") as fh:
+    with open(os.path.join(a.out, f"twill_rotation{tag}.json"), "w") as fh:
         json.dump({"element": a.element, "runs": rows, "machine":
                    "2-core CPU shared with other jobs (timings are loaded)"}, fh, indent=1)
     return 0
