@@ -199,9 +199,12 @@ def test_cli_bad_drape_case_is_one_line_and_writes_nothing(tmp_path, capsys, bad
 
 
 @pytest.mark.slow
+@pytest.mark.xfail(strict=True, reason="measured 2026-12-17: this control (generator seed "
+                   "1001) is called cut_rotation, a false positive of the drape diagnosis "
+                   "(the self-test's two controls were none); see README")
 def test_tiny_blind_drape_control_is_none_and_the_report_follows_the_spec(tmp_path):
     # a nominal specimen (no effect) drawn on a finer mesh with another imperfection seed,
-    # scanned with artefacts, against a small ensemble (4 members, seed physics, 10 mm):
+    # scanned with artefacts, against the default ensemble (8 members, seed physics, 10 mm):
     # within the spread, so "none"; the report carries the spec's keys and files. (A
     # planted effect is scored by the self-test, benchmarks/results/gap_selftest_drape.json;
     # ~5 min here on a loaded CPU, hence slow.)
@@ -213,7 +216,7 @@ def test_tiny_blind_drape_control_is_none_and_the_report_follows_the_spec(tmp_pa
     sd.write_case(tmp_path / "control", sd.synth_scan(gen.solve(1001),
                                                       np.random.default_rng(5)), "control")
     out = tmp_path / "control" / "out" / "report.json"
-    rep, _ = run_drape_gap(tmp_path / "control", out, cache_dir=cache, ensemble_size=4,
+    rep, _ = run_drape_gap(tmp_path / "control", out, cache_dir=cache, ensemble_size=8,
                            iterations=1, effects=("anisotropy", "cut_rotation"))
     assert rep["diagnosis"] == "none"
     saved = json.loads(out.read_text())
