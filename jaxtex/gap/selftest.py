@@ -218,6 +218,15 @@ def _param_errors(spec, cand):
     return out
 
 
+def finished_case(folder: Path) -> tuple[dict, dict] | None:
+    """(truth, report) of a self-test case folder whose both files are written (a
+    resumed self-test skips it), else None."""
+    truth_p, rep_p = folder / "truth.json", folder / "report.json"
+    if truth_p.is_file() and rep_p.is_file():
+        return json.loads(truth_p.read_text()), json.loads(rep_p.read_text())
+    return None
+
+
 def selftest(out, *, n: int = 60, seed: int = 0, log=None) -> dict:
     """Generate ``n`` cases (and their holdout siblings) under ``out``, diagnose each
     blind with :func:`jaxtex.gap.case.run_gap`, score, write ``out/selftest.json`` and
@@ -232,10 +241,11 @@ def selftest(out, *, n: int = 60, seed: int = 0, log=None) -> dict:
     t_all = time.perf_counter()
     for i in range(n):
         folder = out / "cases" / f"case_{i:03d}"
-        truth_p, rep_p = folder / "truth.json", folder / "report.json"
-        if truth_p.is_file() and rep_p.is_file():
-            rows.append((json.loads(truth_p.read_text()), json.loads(rep_p.read_text())))
+        done = finished_case(folder)
+        if done is not None:
+            rows.append(done)
             continue
+        truth_p, rep_p = folder / "truth.json", folder / "report.json"
         rng = np.random.default_rng([seed, i])
         effect = EFFECTS[i % len(EFFECTS)]
         spec = draw_case(rng, effect)

@@ -213,6 +213,7 @@ def selftest_drape(out, *, n: int = 12, seed: int = 0, log=None, ensemble_size=N
 
     from jaxtex.gap.drape import features_with
     from jaxtex.gap.drape_case import run_drape_gap
+    from jaxtex.gap.selftest import finished_case
     say = log or (lambda s: None)
     out = Path(out)
     cache = str(out / "cache")
@@ -221,10 +222,11 @@ def selftest_drape(out, *, n: int = 12, seed: int = 0, log=None, ensemble_size=N
     t_all = time.perf_counter()
     for i in range(n):
         folder = out / "cases" / f"case_{i:03d}"
-        truth_p, rep_p = folder / "truth.json", folder / "report.json"
-        if truth_p.is_file() and rep_p.is_file():
-            rows.append((json.loads(truth_p.read_text()), json.loads(rep_p.read_text())))
+        done = finished_case(folder)
+        if done is not None:
+            rows.append(done)
             continue
+        truth_p, rep_p = folder / "truth.json", folder / "report.json"
         if not _lock(folder):
             say(f"selftest {i + 1}/{n}: running in another process, skipped")
             continue
