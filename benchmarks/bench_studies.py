@@ -4,8 +4,8 @@ trends, checked on ensembles (issue 12):
 1. ``shear``: lower shear stiffness lowers the fold amplitude (the preprint shows it on
    the sphere, which is not a study here: optimize/studies.py; checked on the punch and
    die at cut angle 0);
-2. ``bending``: higher bending stiffness gives fewer, larger folds (the flange spectrum's
-   fold number falls, its amplitude rises);
+2. ``bending``: higher bending stiffness gives fewer, larger folds (fold count falls,
+   the largest fold amplitude rises; between the first and the last bending factor);
 3. ``shear`` at the reference a1212/a1111 = 3/1000: the cut angle turns the fold pattern
    with the yarns (the 4-fold orientation of the flange follows the cut angle);
 4. ``inclusions``: more inclusions lead to one dominant fold (the largest fold's share of
@@ -13,7 +13,7 @@ trends, checked on ensembles (issue 12):
    checked.
 
     python benchmarks/bench_studies.py [--studies bending,shear,inclusions]
-        [--seeds 3] [--element 10mm] [--workers 1] [--runs DIR]
+        [--seeds 3] [--element 10mm] [--workers 1] [--runs DIR] [--inclusions 0,1,2,3]
 
 The member drapes run (resumably) in ``--runs`` (default benchmarks/runs/studies/<name>,
 not kept in git: states and pictures of every member); each study's study.json and
@@ -66,14 +66,16 @@ def trends(reports: dict) -> list[dict]:
                      "cut 0)", "study": "shear", "metric": "max_fold_amplitude_m",
                      "by_value": cut0, "verdict": _verdict(cut0[0], cut0[-1], -1)})
     if "bending" in reports:
+        # the engineer's counts (defined for every cell; the flange spectrum needs rings
+        # the material covers all the way round, which the stiffest sheet does not)
         r = reports["bending"]
-        n = _stat(r, "bending-scale", "spectrum_fold_number_flange")
-        a = _stat(r, "bending-scale", "spectrum_amplitude_flange_m")
+        n = _stat(r, "bending-scale", "fold_count")
+        a = _stat(r, "bending-scale", "max_fold_amplitude_m")
         rows.append({"trend": "higher bending stiffness gives fewer folds", "study": "bending",
-                     "metric": "spectrum_fold_number_flange", "by_value": n,
+                     "metric": "fold_count", "by_value": n,
                      "verdict": _verdict(n[0], n[-1], -1)})
         rows.append({"trend": "higher bending stiffness gives larger folds",
-                     "study": "bending", "metric": "spectrum_amplitude_flange_m",
+                     "study": "bending", "metric": "max_fold_amplitude_m",
                      "by_value": a, "verdict": _verdict(a[0], a[-1], +1)})
     if "shear" in reports:
         o = [(c["cell"]["cut-angle"], c["statistics"]["fold_orientation_deg"]["mean"],
@@ -106,7 +108,10 @@ def main(argv=None) -> int:
     ap.add_argument("--element", default="10mm")
     ap.add_argument("--workers", type=int, default=1)
     ap.add_argument("--runs", default=os.path.join(HERE, "runs", "studies"))
+    ap.add_argument("--inclusions", default="0,1,2,3",
+                    help="inclusion counts of the inclusions study (default 0,1,2,3)")
     a = ap.parse_args(argv)
+    SUBSETS["inclusions"] = {"inclusions": [int(v) for v in a.inclusions.split(",")]}
     res_dir = os.path.join(HERE, "results", "studies")
     os.makedirs(res_dir, exist_ok=True)
     reports, timing = {}, {}
