@@ -55,14 +55,16 @@ class PlateHolder:
 
     ``node_area`` (n,) m^2, ``kappa_N_per_m3`` the contact penalty, ``gap_m`` the contact
     offset, ``delta_m`` the penalty smoothing, ``inner_radius_m`` R, ``force_N`` F,
-    ``z_min_m`` the die top (plate resting height), ``width_m`` the edge step width.
+    ``z_min_m`` the lowest plate height, ``width_m`` the edge step width,
+    ``pressure_area_m2`` A_0 when F = p A_0 (the drape's pressure derivative).
     Methods take positions x (n, 3) m: :meth:`plate_height` (m), :meth:`energy` (J),
     :meth:`gradient` (n, 3) N, :meth:`hessian` (3n x 3n CSC), :meth:`force_partials`
     (d gradient / dF, (n, 3)), :meth:`step_bound` (always 1: a penalty)."""
 
     def __init__(self, node_area: Float[np.ndarray, " n"], *, kappa_N_per_m3: float,
                  gap_m: float, delta_m: float, inner_radius_m: float, force_N: float,
-                 z_min_m: float = 0.0, width_m: float = 2e-3):
+                 z_min_m: float = 0.0, width_m: float = 2e-3,
+                 pressure_area_m2: float | None = None):
         self.area = np.asarray(node_area, float)
         for name, v in (("kappa_N_per_m3", kappa_N_per_m3), ("force_N", force_N),
                         ("inner_radius_m", inner_radius_m), ("width_m", width_m)):
@@ -74,6 +76,8 @@ class PlateHolder:
         self.kappa, self.gap, self.delta = float(kappa_N_per_m3), float(gap_m), float(delta_m)
         self.R, self.F, self.z_min = float(inner_radius_m), float(force_N), float(z_min_m)
         self.width = float(width_m)
+        # the area the holder pressure acts on (F = p A_0), for d/dp = A_0 d/dF
+        self.pressure_area_m2 = None if pressure_area_m2 is None else float(pressure_area_m2)
         self.n_nodes = len(self.area)
 
     def _geometry(self, x):

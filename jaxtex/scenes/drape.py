@@ -723,8 +723,7 @@ def _plate_holder(scene, params, area, x0):
     plate = PlateHolder(a, kappa_N_per_m3=float(c.kappa_N_per_m3),
                         gap_m=float(c.contact_gap_m), delta_m=float(c.penalty_smoothing_m),
                         inner_radius_m=mold.holder_inner_radius, force_N=p * a0,
-                        z_min_m=-scene.h_m)
-    plate.pressure_area_m2 = a0
+                        z_min_m=-scene.h_m, pressure_area_m2=a0)
     return plate
 
 
