@@ -110,7 +110,9 @@ def test_design_options_change_the_sheet_as_documented(seed_scene):
     # 2 x 2 inclusions of half the tile side: a quarter of the sheet, ten times as stiff
     assert set(np.round(np.unique(f), 9)) == {1.0, INCLUSION_STIFF_FACTOR}
     assert np.mean(f > 1) == pytest.approx(0.25, abs=0.03)
-    assert design_changes(seed_scene, _args(inclusions=0)) is not None
+    # 0 inclusions is the unchanged fabric
+    np.testing.assert_array_equal(
+        np.asarray(design_changes(seed_scene, _args(inclusions=0)).material.A), A)
     unchanged = design_changes(seed_scene, _args())
     np.testing.assert_array_equal(np.asarray(unchanged.material.A), A)
 

@@ -834,10 +834,16 @@ def solve_drape(scene: DrapeScene, options: DrapeOptions | None = None) -> Drape
                 "x_prev": jnp.asarray(x_prev), "lam_prev": lam_prev, "nrm_prev": nrm_prev,
                 "xhat": jnp.asarray(xhat), "c": jnp.asarray(cc)}
 
+    last_lagged: dict = {}
+
     def lagged_at(x, t):
-        return _lagged_jit(jnp.asarray(x), jnp.asarray(float(t)), mold, area, params["kappa"],
-                           params["gap"],
-                           params["delta"])
+        # one-entry memo: the slip-limit check and accept ask for the same state
+        key = (np.asarray(x).tobytes(), float(t))
+        if last_lagged.get("key") != key:
+            last_lagged.update(key=key, value=_lagged_jit(
+                jnp.asarray(x), jnp.asarray(float(t)), mold, area, params["kappa"],
+                params["gap"], params["delta"]))
+        return last_lagged["value"]
 
     # compile once (timed) on the start state
     tc = time.perf_counter()
