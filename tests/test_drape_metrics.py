@@ -63,3 +63,27 @@ def test_fold_measure_zero_when_axisymmetric_and_differentiable():
     assert 5e-4 < m < 4e-3
     g = jax.grad(lambda y: fold_measure(y, MOLD, area))(jnp.asarray(xf))
     assert bool(jnp.all(jnp.isfinite(g))) and float(jnp.max(jnp.abs(g))) > 0
+
+
+def test_fold_measure_ring_baseline_matches_the_dense_kernel_and_its_gradient():
+    # the ring baseline is taken on a radial grid (linear in n): against the direct
+    # n x n Gaussian sum, and its gradient against central differences
+    from jaxtex.metrics.wrinkles import _baseline_at_nodes
+
+    rng = np.random.default_rng(0)
+    n = 2000
+    r = jnp.asarray(rng.uniform(0.0, 0.32, n))
+    d = jnp.asarray(3e-3 * np.sin(8 * rng.uniform(0, 2 * np.pi, n)) + 0.01 * np.asarray(r))
+    w = jnp.asarray(rng.uniform(0.5, 1.5, n) * 1e-4)
+    K = jnp.exp(-0.5 * ((r[None, :] - r[:, None]) / 0.01) ** 2) * w[None, :]
+    dense = jnp.sum(K * d[None, :], axis=1) / jnp.sum(K, axis=1)
+    grid = _baseline_at_nodes(r, d, w, 0.01)
+    assert float(jnp.max(jnp.abs(grid - dense))) < 1e-4 * float(jnp.max(jnp.abs(d)))
+
+    def f(rr):
+        return jnp.sum(w * (d - _baseline_at_nodes(rr, d, w, 0.01)) ** 2)
+
+    v = jnp.asarray(rng.normal(size=n))
+    h = 1e-7
+    fd = (float(f(r + h * v)) - float(f(r - h * v))) / (2 * h)
+    assert float(jax.grad(f)(r) @ v) == pytest.approx(fd, rel=1e-6)

@@ -7,7 +7,13 @@ Definitions (all lengths in m, plan radius r = sqrt(x^2 + y^2) of the *formed* n
   the fabric lies on the tool, > 0 where it stands off it (a fold crest).
 * **ring baseline** b(r): the deviation the sheet has without folds at radius r. The
   differentiable version is a Gaussian-kernel (width ``sigma``) area-weighted ring mean
-  of delta; the counting version (host, numpy) is the 20th percentile of delta in radial
+  of delta, evaluated on a grid of ``RING_GRID`` radii uniform in u = r / (r + L),
+  L = ``RING_GRID_L_M``, so that its cost is linear in the node count (no n x n kernel):
+  nodal w_i and w_i delta_i are spread onto the grid with cubic B-spline weights in u,
+  smoothed there by the Gaussian in r, and read back with the same weights. The transfer
+  widens the kernel's variance by about 2 dr^2 / 3, dr = (r + L)^2 / (L (RING_GRID - 4))
+  the local grid step (0.66 mm at r = 0.32 m: 0.3 % of sigma^2 = (10 mm)^2); the grid is
+  fixed, so the baseline is C2 in the node positions and its gradient exact. The counting version (host, numpy) is the 20th percentile of delta in radial
   bins one element wide, linearly interpolated in r (the flush level, robust to a few
   tall crests).
 * **fold_measure** (differentiable, JAX): sqrt( sum_i A_i (delta_i - b(r_i))^2 / sum A_i )
@@ -31,6 +37,7 @@ from __future__ import annotations
 
 import math
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 
@@ -64,16 +71,40 @@ def ring_profile_smooth(x, values, radii, sigma, weights=None):
     return jnp.sum(K * values[None, :], axis=1) / (jnp.sum(K, axis=1) + 1e-300)
 
 
+#: the differentiable ring baseline's grid: RING_GRID points uniform in u = r / (r + L)
+RING_GRID = 2048
+RING_GRID_L_M = 0.2
+
+
+def _bspline_weights(c):
+    """Cubic B-spline weights (n, 4) and first grid index (n,) at grid coordinates ``c``."""
+    i = jnp.floor(c)
+    f = c - i
+    w = jnp.stack([(1 - f) ** 3, 3 * f ** 3 - 6 * f ** 2 + 4,
+                   -3 * f ** 3 + 3 * f ** 2 + 3 * f + 1, f ** 3], axis=-1) / 6.0
+    return w, i.astype(jnp.int32) - 1
+
+
 def _baseline_at_nodes(r, delta, w, sigma):
-    K = jnp.exp(-0.5 * ((r[None, :] - r[:, None]) / sigma) ** 2) * w[None, :]
-    return jnp.sum(K * delta[None, :], axis=1) / jnp.sum(K, axis=1)
+    """Gaussian ring mean of ``delta`` (weights ``w``) at the nodes' radii, O(n + grid^2)."""
+    L, du = RING_GRID_L_M, 1.0 / (RING_GRID - 4)
+    # grid coordinate; two points below u = 0, so that every node's 4 weights fall on it
+    bw, i0 = _bspline_weights(r / (r + L) / du + 2.0)
+    idx = i0[:, None] + jnp.arange(4)[None, :]
+    grid_w = jnp.zeros(RING_GRID).at[idx].add(bw * w[:, None])
+    grid_wd = jnp.zeros(RING_GRID).at[idx].add(bw * (w * delta)[:, None])
+    u = (np.arange(RING_GRID) - 2.0) * du
+    g = jnp.asarray(np.where(u < 1.0, L * u / np.maximum(1.0 - u, 1e-12), 1e3))
+    G = jnp.exp(-0.5 * ((g[:, None] - g[None, :]) / sigma) ** 2)
+    num, den = G @ grid_wd, G @ grid_w
+    return jnp.sum(bw * num[idx], axis=1) / jnp.sum(bw * den[idx], axis=1)
 
 
 def fold_measure(x, mold, node_area, sigma: float = 0.01, t=1.0):
     """Differentiable RMS out-of-surface deviation (m) of wall+flange nodes (see module).
 
-    ``x`` (n, 3), ``node_area`` (n,) m^2, ``sigma`` the ring-kernel width (m). The
-    kernel is dense in n (n^2 memory): meant for meshes up to ~10^4 nodes.
+    ``x`` (n, 3), ``node_area`` (n,) m^2, ``sigma`` the ring-kernel width (m). Cost and
+    memory linear in n (the ring mean is taken on a radial grid, see the module).
     """
     r = _plan_r(x)
     delta = surface_deviation(x, mold, t)
