@@ -87,3 +87,56 @@ def test_fold_measure_ring_baseline_matches_the_dense_kernel_and_its_gradient():
     h = 1e-7
     fd = (float(f(r + h * v)) - float(f(r - h * v))) / (2 * h)
     assert float(jax.grad(f)(r) @ v) == pytest.approx(fd, rel=1e-6)
+
+
+def _wavy_plate_sheet(phase=0.0, amp=5e-4, wavelength=0.1):
+    from jaxtex.sheet.handover import uniform_material
+    from jaxtex.sheet.mesh import square_mesh
+
+    mesh = square_mesh(0.3, 0.005)
+    x = np.asarray(mesh.reference_positions()).copy()
+    k = 2 * np.pi / wavelength
+    x[:, 2] = 1e-3 + amp * np.cos(k * x[:, 0] + phase)
+    D = np.diag([2e-5, 1e-5, 0.5e-5])
+    return mesh, uniform_material(mesh.n_tris, 1e3 * np.eye(3), D, 0.2), jnp.asarray(x), k
+
+
+def test_fold_bending_energy_of_cosine_folds_on_a_plate():
+    # z = z0 + h cos(k x) over a flat tool: W = 1/2 D11 (h k^2)^2 <cos^2> = D11 h^2 k^4 / 4
+    # per unit area (small slope h k = 0.03), over the masked area; a shift of the folds
+    # changes nothing, and a sheet lifted off the tool without folds stores nothing
+    from jaxtex.metrics import fold_bending_energy
+    from jaxtex.metrics.wrinkles import _plan_r
+    from jaxtex.mold import plate
+
+    tool = plate()
+    mesh, mat, x, k = _wavy_plate_sheet()
+    r = _plan_r(jnp.mean(x[mesh.tris], axis=1))
+    area = float(jnp.sum(mesh.area / (1.0 + jnp.exp(-(r - 0.05) / 2e-3))))
+    expected = 2e-5 * (5e-4) ** 2 * k ** 4 / 4 * area
+    e = float(fold_bending_energy(x, tool, mesh, mat))
+    assert e == pytest.approx(expected, rel=0.05)
+    shifted = float(fold_bending_energy(_wavy_plate_sheet(phase=1.0)[2], tool, mesh, mat))
+    assert shifted == pytest.approx(e, rel=0.02)
+    lifted = float(fold_bending_energy(_wavy_plate_sheet(amp=0.0)[2], tool, mesh, mat))
+    assert abs(lifted) < 1e-12 * e
+
+
+def test_fold_bending_energy_gradient_matches_central_differences():
+    from jaxtex.metrics import fold_bending_energy
+    from jaxtex.sheet.handover import uniform_material
+    from jaxtex.sheet.mesh import square_mesh
+
+    mesh = square_mesh(0.3, 0.03)  # the punch and die's wall and flange, coarse
+    rng = np.random.default_rng(1)
+    X = np.asarray(mesh.reference_positions())
+    x = jnp.asarray(X + rng.normal(scale=2e-3, size=X.shape) + [0.0, 0.0, 3e-3])
+    mat = uniform_material(mesh.n_tris, np.eye(3), np.diag([2e-5, 1e-5, 5e-6]), 0.2, 0.3)
+
+    def f(y):
+        return fold_bending_energy(y, MOLD, mesh, mat)
+
+    v = jnp.asarray(rng.normal(size=X.shape))
+    h = 1e-6
+    fd = (float(f(x + h * v)) - float(f(x - h * v))) / (2 * h)
+    assert float(jnp.sum(jax.grad(f)(x) * v)) == pytest.approx(fd, rel=1e-5)

@@ -5,6 +5,7 @@ self-intersection check of folds (the sheet model has no self-contact)."""
 from jaxtex.metrics.intersections import self_intersections
 from jaxtex.metrics.spectrum import azimuthal_spectrum, fold_spectrum
 from jaxtex.metrics.wrinkles import (
+    fold_bending_energy,
     fold_measure,
     region_radii,
     ring_profile,
@@ -13,6 +14,6 @@ from jaxtex.metrics.wrinkles import (
     wrinkle_metrics,
 )
 
-__all__ = ["azimuthal_spectrum", "fold_measure", "fold_spectrum", "region_radii",
+__all__ = ["azimuthal_spectrum", "fold_bending_energy", "fold_measure", "fold_spectrum", "region_radii",
            "ring_profile", "ring_profile_smooth", "self_intersections", "surface_deviation",
            "wrinkle_metrics"]

@@ -19,6 +19,13 @@ Definitions (all lengths in m, plan radius r = sqrt(x^2 + y^2) of the *formed* n
 * **fold_measure** (differentiable, JAX): sqrt( sum_i A_i (delta_i - b(r_i))^2 / sum A_i )
   over the wall and flange, the RMS out-of-surface deviation left after removing the
   axisymmetric part. Zero for a perfectly axisymmetric drape.
+* **fold_bending_energy** (differentiable, J): the bending energy stored in folds,
+  sum_T m_T (W_T(x) - W_T(p(x))) over the triangles T of the wall and flange (smooth mask
+  m_T of the centroid's plan radius, as in fold_measure), W_T the sheet's own discrete
+  bending energy (:func:`jaxtex.sheet.energy.bending_element_energies`) and p(x) = x -
+  delta grad(sdf) the nodes projected onto the reference surface: the energy of the
+  formed sheet less that of the same material lying flush on the tool, so zero without
+  folds and independent of where the folds sit.
 * **fold_count** (integer, host): on rings of width ``ring_width`` in the flange
   (r >= die_radius + die_fillet) and in the wall (0.5 punch_radius <= r < die_radius +
   die_fillet), bin the ring's nodes by angle (``n_bins`` bins; each bin keeps the largest
@@ -40,6 +47,8 @@ import math
 import jax
 import jax.numpy as jnp
 import numpy as np
+
+from jaxtex.sheet.energy import bending_element_energies
 
 
 def region_radii(mold) -> tuple[float, float]:
@@ -114,6 +123,23 @@ def fold_measure(x, mold, node_area, sigma: float = 0.01, t=1.0):
     w = node_area * m
     b = _baseline_at_nodes(r, delta, w, sigma)
     return jnp.sqrt(jnp.sum(w * (delta - b) ** 2) / jnp.sum(w))
+
+
+def fold_bending_energy(x, mold, mesh, material, t=1.0):
+    """Bending energy (J) stored in the folds of wall and flange (see module); scalar.
+
+    ``x`` (n, 3) m in the mould frame, ``mesh`` a :class:`~jaxtex.sheet.mesh.SheetMesh`,
+    ``material`` its :class:`~jaxtex.sheet.material.SheetMaterial` (D in N*m).
+    """
+    sdf = lambda p: mold.reference_sdf(p, t)  # noqa: E731
+    delta = surface_deviation(x, mold, t)
+    normal = jax.vmap(jax.grad(sdf))(x)
+    flush = x - delta[:, None] * normal
+    r = _plan_r(jnp.mean(x[mesh.tris], axis=1))
+    r_pole, _ = region_radii(mold)
+    m = 1.0 / (1.0 + jnp.exp(-(r - r_pole) / 2e-3))
+    return jnp.sum(m * (bending_element_energies(x, mesh, material)
+                        - bending_element_energies(flush, mesh, material)))
 
 
 def ring_profile(x, *, bin_m: float = 0.005, r_max: float | None = None):
