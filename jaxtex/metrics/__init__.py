@@ -14,6 +14,7 @@ from jaxtex.metrics.wrinkles import (
     wrinkle_metrics,
 )
 
-__all__ = ["azimuthal_spectrum", "fold_bending_energy", "fold_measure", "fold_spectrum", "region_radii",
+__all__ = ["azimuthal_spectrum", "fold_bending_energy", "fold_measure", "fold_spectrum",
+           "region_radii",
            "ring_profile", "ring_profile_smooth", "self_intersections", "surface_deviation",
            "wrinkle_metrics"]

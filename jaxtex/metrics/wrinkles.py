@@ -13,7 +13,8 @@ Definitions (all lengths in m, plan radius r = sqrt(x^2 + y^2) of the *formed* n
   smoothed there by the Gaussian in r, and read back with the same weights. The transfer
   widens the kernel's variance by about 2 dr^2 / 3, dr = (r + L)^2 / (L (RING_GRID - 4))
   the local grid step (0.66 mm at r = 0.32 m: 0.3 % of sigma^2 = (10 mm)^2); the grid is
-  fixed, so the baseline is C2 in the node positions and its gradient exact. The counting version (host, numpy) is the 20th percentile of delta in radial
+  fixed, so the baseline is C2 in the node positions and its gradient exact. The
+  counting version (host, numpy) is the 20th percentile of delta in radial
   bins one element wide, linearly interpolated in r (the flush level, robust to a few
   tall crests).
 * **fold_measure** (differentiable, JAX): sqrt( sum_i A_i (delta_i - b(r_i))^2 / sum A_i )
