@@ -90,6 +90,25 @@ def trends(reports: dict) -> list[dict]:
                      "metric": "fold_orientation_deg relative to cut 0",
                      "by_value": turn, "max_abs_error_deg": max(err) if err else None,
                      "verdict": ("holds" if err and max(err) < 10.0 else "not resolved")})
+    if "sphere" in reports:
+        s = _stat(reports["sphere"], "shear-ratio", "max_fold_amplitude_m")
+        rows.append({"trend": "lower shear stiffness lowers fold amplitude (over a sphere)",
+                     "study": "sphere", "metric": "max_fold_amplitude_m", "by_value": s,
+                     "verdict": _verdict(s[0], s[-1], -1)})
+        n = _stat(reports["sphere"], "shear-ratio", "fold_count")
+        rows.append({"trend": "lower shear stiffness gives fewer folds (over a sphere)",
+                     "study": "sphere", "metric": "fold_count", "by_value": n,
+                     "verdict": _verdict(n[0], n[-1], -1)})
+    if "sphere-bending" in reports:
+        r = reports["sphere-bending"]
+        n = _stat(r, "bending-scale", "fold_count")
+        a = _stat(r, "bending-scale", "max_fold_amplitude_m")
+        rows.append({"trend": "higher bending stiffness gives fewer folds (over a sphere)",
+                     "study": "sphere-bending", "metric": "fold_count", "by_value": n,
+                     "verdict": _verdict(n[0], n[-1], -1)})
+        rows.append({"trend": "higher bending stiffness gives larger folds (over a sphere)",
+                     "study": "sphere-bending", "metric": "max_fold_amplitude_m",
+                     "by_value": a, "verdict": _verdict(a[0], a[-1], +1)})
     if "inclusions" in reports:
         a = _stat(reports["inclusions"], "inclusions", "max_fold_amplitude_m")
         rows.append({"trend": "more inclusions lead to one dominant fold (reported: the "
@@ -139,13 +158,19 @@ def main(argv=None) -> int:
     for t in tr:
         print(f"{t['verdict']:>13}: {t['trend']}")
     path = os.path.join(res_dir, "trends.json")
-    old = {}
+    old, old_seconds = {}, {}
     if os.path.exists(path):
         with open(path) as fh:
-            old = {t["study"] + "|" + t["metric"]: t for t in json.load(fh).get("trends", [])}
+            prev = json.load(fh)
+        old = {t["study"] + "|" + t["metric"]: t for t in prev.get("trends", [])}
+        old_seconds = prev.get("seconds", {})
+    for t in tr:  # a merged file holds runs of different sizes: each trend says its own
+        t.update(element=a.element, seeds=a.seeds,
+                 side=reports[t["study"].split(" ")[0]]["options"].get("side"))
     merged = {**old, **{t["study"] + "|" + t["metric"]: t for t in tr}}
     with open(path, "w") as fh:
-        json.dump({"element": a.element, "seeds": a.seeds, "seconds": timing,
+        json.dump({"element": a.element, "seeds": a.seeds,
+                   "seconds": {**old_seconds, **timing},
                    "trends": list(merged.values()),
                    "machine": "2-core CPU shared with other jobs (timings are loaded)"},
                   fh, indent=1)

@@ -7,10 +7,12 @@ parallel, resumable, single-threaded workers; folders ``OUT/<cell>_seed<k>``):
 (a) ``shear``: a1212/a1111 (reference 3/1000, decreasing) x cut angle 0/10/20/30 deg,
     punch and die;
 (b) ``anisotropy``: a1111/a2222 x cut angle, punch and die;
-(c) the sheet over a rigid sphere with decreasing shear stiffness is not built as a
-    study: it is a BDF1 gravity drape over seconds with the centre node held
-    (benchmarks/bench_peer_sphere.py, minutes per member), which ``jaxtex drape`` does not
-    expose (its ``--mold sphere`` presses a ball onto a plate);
+(c) ``sphere``: the sheet draped over a rigid sphere (``jaxtex drape --mold sphere``: a
+    440 mm sheet on the pole of a fixed 100 mm ball hangs down over it under gravity, a
+    BDF1 drape of 30 steps over 3 s, the in-plane rigid motion held at the centre) with
+    decreasing shear stiffness a1212/a1111 3/1000, 1/1000, 3/10000; and
+    ``sphere-bending``: the same drape with bending stiffness D x 1, 4, 16 (the
+    preprint's fewer, larger, smoother folds over the sphere). Measured: not yet run;
 (d) ``bending``: bending stiffness D x 1, 4, 16, 64;
 (e) ``inclusions``: 0, 1 x 1, 2 x 2, 3 x 3 stiff square inclusions (A and D x 10, half the
     tile side) in sample A (the drape half of the preprint's study; its shear-frame half
@@ -54,6 +56,13 @@ STUDIES: dict[str, dict[str, Any]] = {
                 "base": {"mold": "punch_die"}, "doc": "bending stiffness D x factor"},
     "inclusions": {"axes": {"inclusions": [0, 1, 2, 3]}, "base": {"mold": "punch_die"},
                    "doc": "N x N stiff square inclusions (A, D x 10)"},
+    # a 440 mm sheet: a node on the pole at 10 mm (and 5, 8, 11 mm) elements
+    "sphere": {"axes": {"shear-ratio": [3e-3, 1e-3, 3e-4]},
+               "base": {"mold": "sphere", "side": "440mm"},
+               "doc": "a1212/a1111 (reference 3/1000, decreasing), sheet draped over a sphere"},
+    "sphere-bending": {"axes": {"bending-scale": [1.0, 4.0, 16.0]},
+                       "base": {"mold": "sphere", "side": "440mm"},
+                       "doc": "bending stiffness D x factor, sheet draped over a sphere"},
 }
 KEYS = METRICS + ("fold_orientation_deg",)
 

@@ -22,8 +22,12 @@ from optimize.studies import (
 
 
 def test_every_study_of_the_issue_is_a_grid():
-    # the preprint's (a), (b), (d), (e); (c), over a sphere, is not a study (module doc)
-    assert set(STUDIES) == {"shear", "anisotropy", "bending", "inclusions"}
+    # the preprint's (a)-(e); (c) over a sphere, in shear and in bending
+    assert set(STUDIES) == {"shear", "anisotropy", "bending", "inclusions", "sphere",
+                            "sphere-bending"}
+    assert [c["shear-ratio"] for c in cells("sphere")] == [3e-3, 1e-3, 3e-4]
+    assert [c["bending-scale"] for c in cells("sphere-bending")] == [1.0, 4.0, 16.0]
+    assert STUDIES["sphere"]["base"]["mold"] == "sphere"
     g = cells("shear")
     assert len(g) == 3 * 4 and g[0] == {"shear-ratio": 3e-3, "cut-angle": 0}
     assert g[1] == {"shear-ratio": 3e-3, "cut-angle": 10}  # first axis slowest

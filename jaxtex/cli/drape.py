@@ -2,6 +2,21 @@
 
     jaxtex drape --sample A --mold punch_die --cut-angle 0 --element 5mm --out DIR
     jaxtex drape --case case.toml --out DIR          (the nominal model of a case)
+    jaxtex drape --sample A --mold sphere --physics seed --out DIR   (over a sphere)
+
+``--mold sphere``: the sheet draped over a rigid sphere. The flat sheet lies on the pole
+of a fixed ball of radius ``--sphere-radius`` (default 0.1 m, the punch radius) under it
+and hangs down over it under gravity (9.81 m/s^2 unless ``--gravity`` says otherwise), a
+BDF1 (time-dependent) drape of ``--steps`` steps (default 30) over ``--duration`` seconds
+(default 3 s), long enough for the sheet to come nearly to rest (summary.json:
+``final_max_speed_m_s``, the largest node speed of the last step). The in-plane rigid
+motion is held at the centre (x, y of the centre node and y of its +x neighbour:
+:func:`jaxtex.scenes.drape.hold_centre_in_plane`): a frictionless sheet otherwise slides
+off the ball, or spins about its axis. ``--stroke`` is the ball's rise into
+the sheet over the drape (default 0: a fixed ball); the fold metrics take the ball as
+the reference surface (wall: plan radius from half the ball radius to the ball radius;
+flange: the hanging part beyond it); elements at most a tenth of the radius. No blank
+holder, no friction passes.
 
 Writes into DIR: states.npz, a VTU series with a .pvd collection (ParaView), the final
 surface as a PLY point cloud in the mould frame, a top-view height map and a side view
@@ -34,14 +49,25 @@ def add_scene_options(p, *, cut=0.0, offset="0,0", physics="experiment", tool_fr
     src.add_argument("--sample", help="built-in fabric sample A..G (homogenised)")
     src.add_argument("--case", help="measurement case: case.toml or its folder")
     p.add_argument("--mold", default="punch_die", choices=["punch_die", "sphere"],
-                   help="mould (default punch_die; sphere: a ball pressed from above)")
+                   help="mould (default punch_die; sphere: the sheet draped under gravity "
+                   "over a fixed ball below it, a BDF1 drape, see above)")
+    p.add_argument("--sphere-radius", default=None,
+                   help="--mold sphere: ball radius (default 100mm, or the case's punch "
+                   "radius)")
     p.add_argument("--cut-angle", type=float, default=None,
                    help=f"warp angle to the specimen edges, deg (default {cut:g}, or the "
                    "case's)")
     p.add_argument("--element", default="10mm", help="element size, e.g. 5mm, 0.005, 1cm")
     p.add_argument("--side", default=None, help="specimen side (default 450mm or the case's)")
-    p.add_argument("--steps", type=int, default=5, help="load steps over the stroke (default 5)")
-    p.add_argument("--stroke", default=None, help="punch stroke (default 100mm or the case's)")
+    p.add_argument("--steps", type=int, default=None,
+                   help="load steps over the stroke (default 5); --mold sphere: BDF1 time "
+                   "steps over --duration (default 30)")
+    p.add_argument("--stroke", default=None,
+                   help="punch stroke (default 100mm or the case's); --mold sphere: the "
+                   "ball's rise into the sheet over the drape (default 0: a fixed ball)")
+    p.add_argument("--duration", type=float, default=None,
+                   help="simulated time of a BDF1 drape, s (default 3 for --mold sphere, "
+                   "1 for --dynamic)")
     p.add_argument("--tool-friction", type=float, default=None,
                    help="Coulomb coefficient between fabric and punch/die (default: the "
                    "physics preset's, or the case's [process]; not the crossover friction "
@@ -64,7 +90,7 @@ def add_scene_options(p, *, cut=0.0, offset="0,0", physics="experiment", tool_fr
                    "0.5mm; 0 = off (default: the physics preset's, the fabric thickness in "
                    "experiment, off in seed)")
     p.add_argument("--dynamic", action="store_true", help="BDF1 dynamics instead of "
-                   "quasi-static")
+                   "quasi-static (--mold sphere always is)")
     p.add_argument("--friction-passes", type=int, default=0,
                    help="solve each press step again N times with the tool friction's "
                    "normal forces from its own solution (tool contacts made during a "
@@ -116,9 +142,12 @@ def scene_inputs(args) -> dict:
 
     name, fabric, mold, side, cut, proc = _inputs(args)
     ph = physics_preset(getattr(args, "physics", "experiment"))
+    sphere = mold.name == "sphere"
     # an option given wins, then the case's [process] (a case states its own process:
-    # absent keys are 0), then the physics preset
+    # absent keys are 0), then the physics preset; the sphere drape always has weight
     defaults = {"tool_friction": ph.tool_friction, "gravity": ph.gravity_m_per_s2}
+    if sphere and args.gravity is None:
+        args.gravity = SPHERE_GRAVITY_M_PER_S2
     for key in ("tool_friction", "gravity"):
         if getattr(args, f"default_{key}", None) is not None:
             defaults[key] = getattr(args, f"default_{key}")
@@ -128,27 +157,43 @@ def scene_inputs(args) -> dict:
     if len(parts) != 2:
         raise JaxtexError(f"--offset must be dx,dy (e.g. 10mm,5mm), got {args.offset!r}")
     off = tuple(_length_or_zero(v, "--offset") for v in parts)
-    if args.steps < 1:
-        raise JaxtexError(f"--steps must be >= 1, got {args.steps}")
+    steps = (SPHERE_STEPS if sphere else 5) if args.steps is None else args.steps
+    if steps < 1:
+        raise JaxtexError(f"--steps must be >= 1, got {steps}")
+    duration = getattr(args, "duration", None)
+    if duration is None:
+        duration = SPHERE_DURATION_S if sphere else 1.0
+    if not (math.isfinite(duration) and duration > 0):
+        raise JaxtexError(f"--duration must be a time > 0 in s, got {duration}")
     for opt, v in (("--tool-friction", args.tool_friction), ("--gravity", args.gravity)):
         if not (math.isfinite(v) and v >= 0):
             raise JaxtexError(f"{opt} must be a number >= 0, got {v}")
     process = Process(cut_angle_deg=cut, offset_m=off, gravity_m_per_s2=args.gravity,
                       tool_friction=args.tool_friction, stroke_m=mold.stroke,
                       blank_holder_pressure_Pa=float(mold.blank_holder_pressure))
+    if sphere and args.gravity == 0 and mold.stroke == 0:
+        raise JaxtexError("--gravity 0 with --mold sphere and no --stroke: nothing drapes "
+                          "the sheet over the fixed ball")
     from jaxtex.units import parse_length
 
     kw = dict(side_m=side, element_m=parse_length(args.element, "--element"),
               imperfection_m=_length_or_zero(args.imperfection, "--imperfection"),
-              seed=args.seed, n_steps=args.steps, quasi_static=not args.dynamic,
+              seed=args.seed, n_steps=steps, quasi_static=not (args.dynamic or sphere),
+              duration_s=duration,
               friction_passes=getattr(args, "friction_passes", 0),
               self_contact_m=None if args.self_contact is None
               else _length_or_zero(args.self_contact, "--self-contact"), physics=ph.name)
+    if sphere:
+        from jaxtex.scenes.drape import hold_centre_in_plane
+
+        # gravity alone drapes the sheet: its nodal weights (7.8e-5 N on sample A's 10 mm
+        # mesh) are far below the seed's force tolerance rtol * a_max * h (8.6e-3 N)
+        kw.update(fixed_mask=hold_centre_in_plane, weight_tolerance=True)
     return dict(name=name, fabric=fabric, mold=mold, process=process, scene_kw=kw)
 
 
 def _inputs(args):
-    from jaxtex.mold import punch_die, sphere
+    from jaxtex.mold import punch_die
     from jaxtex.units import parse_length
 
     side = 0.45
@@ -181,19 +226,50 @@ def _inputs(args):
         bhp = args.holder_pressure
     if args.side is not None:
         side = parse_length(args.side, "--side")
-    if args.stroke is not None:
+    if args.stroke is not None and args.mold == "punch_die":
         geo["stroke"] = parse_length(args.stroke, "--stroke")
     if args.cut_angle is not None:
         if not math.isfinite(args.cut_angle):
             raise JaxtexError(f"--cut-angle must be finite, got {args.cut_angle}")
         cut = args.cut_angle
     if args.mold == "punch_die":
+        if getattr(args, "sphere_radius", None) is not None:
+            raise JaxtexError("--sphere-radius is an option of --mold sphere")
         mold = punch_die(blank_holder_pressure=bhp, holder=getattr(args, "holder", "pressure"),
                          **geo)
     else:
-        mold = sphere(radius=geo["punch_radius"], stroke=geo["stroke"], below=False,
-                      with_plate=True)
+        mold = _sphere_mold(args, geo, bhp)
     return name, fabric, mold, side, cut, proc
+
+
+#: the sphere drape's defaults: gravity (m/s^2), BDF1 steps and simulated time (s)
+SPHERE_GRAVITY_M_PER_S2, SPHERE_STEPS, SPHERE_DURATION_S = 9.81, 30, 3.0
+
+
+def _sphere_mold(args, geo, bhp):
+    """The ``--mold sphere`` ball under the sheet (its pole at the flat sheet, z = 0),
+    rising ``--stroke`` (default 0); JaxtexError for an option the sphere has not."""
+    from jaxtex.mold import sphere
+    from jaxtex.units import parse_length
+
+    if getattr(args, "holder", "pressure") != "pressure":
+        raise JaxtexError(f"--holder {args.holder}: the sphere drape has no blank holder")
+    if bhp > 0:
+        raise JaxtexError("--holder-pressure (or the case's blank-holder pressure) > 0: the "
+                          "sphere drape has no blank holder")
+    if getattr(args, "friction_passes", 0):
+        raise JaxtexError("--friction-passes is for the quasi-static punch_die drape, not "
+                          "the BDF1 sphere drape")
+    radius = geo["punch_radius"]
+    if getattr(args, "sphere_radius", None) is not None:
+        radius = parse_length(args.sphere_radius, "--sphere-radius")
+    rise = 0.0
+    if args.stroke is not None:
+        if str(args.stroke).strip().startswith("-"):
+            raise JaxtexError(f"--stroke of the sphere (the ball's rise) must be >= 0, got "
+                              f"{args.stroke!r}")
+        rise = _length_or_zero(args.stroke, "--stroke")
+    return sphere(radius=radius, stroke=rise, below=True)
 
 
 def run(args) -> int:
@@ -211,8 +287,10 @@ def run(args) -> int:
     if args.json:
         print(json.dumps(summary, indent=2))
     else:
+        v = summary["final_max_speed_m_s"]
         print(f"{name}: {summary['status']}, {summary['elements']} elements, "
               f"{summary['seconds']:.1f} s, stroke {summary['stroke_reached_m'] * 1e3:.1f} mm, "
+              + ("" if v is None else f"final max speed {v * 1e3:.1f} mm/s, ") +
               f"folds {summary['fold_count']}, max fold amplitude "
               f"{summary['max_fold_amplitude_m'] * 1e3:.2f} mm, max penetration "
               f"{summary['max_penetration_m'] * 1e3:.3f} mm -> {args.out}")
@@ -263,6 +341,19 @@ def design_changes(scene, args):
     return scene
 
 
+def final_max_speed(res) -> float | None:
+    """The largest node speed (m/s) of a BDF1 drape's last step, |x_k - x_{k-1}| / dt_k;
+    None for a quasi-static drape or one without a solved step."""
+    import numpy as np
+
+    if res.scene.quasi_static or not len(res.states):
+        return None
+    prev = res.states[-2] if len(res.states) > 1 else res.x0
+    t_prev = float(res.loads[-2]) if len(res.states) > 1 else 0.0
+    dt = (float(res.loads[-1]) - t_prev) * res.scene.duration_s
+    return float(np.max(np.linalg.norm(res.states[-1] - prev, axis=1)) / dt)
+
+
 def write_outputs(res, out_dir, *, name: str = "drape", vtu: bool = True) -> dict:
     """Write every output file of a :class:`DrapeResult` into ``out_dir``; return summary."""
     import numpy as np
@@ -290,10 +381,14 @@ def write_outputs(res, out_dir, *, name: str = "drape", vtu: bool = True) -> dic
               comment=f"jaxtex drape {name}: final surface, mould frame, m")
     files.append("final.ply")
     crossings = self_intersections(final, tris)
+    over_sphere = res.mold.name == "sphere"
+    title = name
+    if len(res.stroke_m):
+        title = (f"{name}: height map (over a sphere, "
+                 f"{float(res.loads[-1]) * res.scene.duration_s:.2g} s)" if over_sphere
+                 else f"{name}: height map (stroke {res.stroke_m[-1] * 1e3:.0f} mm)")
     height_map_png(os.path.join(out_dir, "height_map.png"), final, tris,
-                   crossings=crossings["points"],
-                   title=f"{name}: height map (stroke {res.stroke_m[-1] * 1e3:.0f} mm)"
-                   if len(res.stroke_m) else name)
+                   crossings=crossings["points"], title=title)
     t_final = float(res.loads[-1]) if len(res.loads) else 0.0
     side_view_png(os.path.join(out_dir, "side_view.png"), final, mold=res.mold, t=t_final,
                   title=f"{name}: side view")
@@ -333,6 +428,8 @@ def write_outputs(res, out_dir, *, name: str = "drape", vtu: bool = True) -> dic
         "max_fold_amplitude_m": w["max_fold_amplitude_m"],
         "sector_amplitude_m": w["sector_amplitude_m"],
         "final_state_stable": res.step_stats[-1].get("stable") if res.step_stats else None,
+        # BDF1: the largest node speed of the last step (how near the sheet is to rest)
+        "final_max_speed_m_s": final_max_speed(res),
         "self_intersecting_triangle_pairs": crossings["count"],
         # the flat start's own placement rotation is not a turn of the sheet on the die
         "rotation_about_axis_deg": median_azimuth_change_deg(X0, final),

@@ -1,11 +1,13 @@
 """``jaxtex study``: the preprint's design studies as ensemble grids of drapes.
 
     jaxtex study shear --out DIR [--seeds 3] [--workers N] [drape options...]
-    jaxtex study anisotropy|bending|inclusions --out DIR ...
+    jaxtex study anisotropy|bending|inclusions|sphere|sphere-bending --out DIR ...
 
 Studies (optimize/studies.py): ``shear`` a1212/a1111 (3/1000, 1/1000, 3/10000) x cut
 angle 0/10/20/30 deg; ``anisotropy`` a1111/a2222 x 1/2/4 x cut angle; ``bending`` D x
-1/4/16/64; ``inclusions`` 0..3 x 0..3 stiff square inclusions. Sample A's sheet in the
+1/4/16/64; ``inclusions`` 0..3 x 0..3 stiff square inclusions; ``sphere``
+a1212/a1111 (3/1000, 1/1000, 3/10000) and ``sphere-bending`` D x 1/4/16, a 440 mm sheet
+draped over a rigid sphere under gravity (``jaxtex drape --mold sphere``). Sample A's sheet in the
 seed physics (the preprint's model) at 10 mm elements unless drape options say
 otherwise. Every member runs on the sweep runner (parallel, resumable) into DIR; then
 DIR/study.json (per cell: members and ensemble statistics) and DIR/study.png (the grid of

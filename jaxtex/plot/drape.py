@@ -85,11 +85,16 @@ def side_view_png(path, x, *, mold=None, t: float = 1.0, title: str = "",
     sec = np.abs(x[:, 1]) < 0.75 * h
     o = np.argsort(x[sec, 0])
     ax.plot(x[sec, 0][o] * 1e3, x[sec, 2][o] * 1e3, "b.-", ms=2, lw=0.8, label="section y~0")
-    if mold is not None and np.isfinite(getattr(mold, "die_radius", np.nan)):
+    # the tool profile of a mould with a die or a ball (a sphere's radius is its
+    # punch_radius)
+    depth = getattr(mold, "die_radius", np.nan)
+    if mold is not None and not np.isfinite(depth):
+        depth = 2.0 * getattr(mold, "punch_radius", np.nan)
+    if mold is not None and np.isfinite(depth):
         import jax.numpy as jnp
 
         xs = np.linspace(x[:, 0].min(), x[:, 0].max(), 600)
-        zs = np.linspace(-1.2 * mold.die_radius, 0.02, 400)
+        zs = np.linspace(min(-1.2 * depth, float(x[:, 2].min())), 0.02, 400)
         XX, ZZ = np.meshgrid(xs, zs)
         P = jnp.asarray(np.stack([XX.ravel(), 0 * XX.ravel(), ZZ.ravel()], 1))
         d = np.asarray(mold.sdf(P, t))

@@ -24,6 +24,12 @@ dt v_{k-1}``; quasi-static: a fictitious ``c_i`` = ``constants.qs_c_N_per_m``, x
 x_{k-1}, which removes the rigid in-plane modes of the unsupported sheet without
 stiffening the fold modes).
 
+**Over a sphere** (``jaxtex drape --mold sphere``): the ball under the sheet, its pole at
+z = 0, fixed (or rising ``process.stroke_m``), gravity on, BDF1 steps over
+``duration_s`` with the in-plane rigid motion held at the centre (``fixed_mask =``
+:func:`hold_centre_in_plane`) and the force tolerances scaled to the nodal weight
+(``weight_tolerance``): the sheet falls onto the pole and hangs down over the ball.
+
 **Newton**: :func:`jaxtex.solve.newton.minimize` per step (exact Hessian when positive
 definite, else closed-form PSD element Hessians; sparse Cholesky; capped directions,
 Armijo backtracking, step doubling; monotone energy). Each step starts from the secant
@@ -189,6 +195,35 @@ def _concrete(x) -> bool:
     return not isinstance(x, jax.core.Tracer)
 
 
+def hold_centre_in_plane(X) -> np.ndarray:
+    """A ``fixed_mask`` (n, 3) holding the in-plane rigid motion of a sheet at its
+    centre, given its points ``X`` (n, 2+): x and y of the node nearest the centre and y
+    of the nearest node on the +x side of it (its x and z free), i.e. the two
+    translations and the rotation about the axis; where no node is at the centre, x and
+    y of the 2-4 equidistant nodes around it (which hold the rotation too). z is free.
+
+    A frictionless sheet on a sphere has no in-plane support: with a free centre the
+    drape over the ball slides off it (benchmarks/bench_peer_sphere.py, which holds the
+    centre's x, y only: within 3 s of a BDF1 drape). The rotation about the axis costs
+    no energy either, and BDF1 does not conserve angular momentum: measured on a 440 mm
+    sheet of sample A with the centre's x, y held, the falling sheet spun up to a steady
+    rigid rotation (median node speed 32 mm/s from 1 s to 3 s)."""
+    X = np.asarray(X)[:, :2]
+    X = X - 0.5 * (X.min(axis=0) + X.max(axis=0))
+    d = np.linalg.norm(X, axis=1)
+    eps = 1e-9 * max(float(np.ptp(X)), 1e-300)
+    near = d <= d.min() + eps
+    mask = np.zeros((X.shape[0], 3), bool)
+    mask[near, :2] = True
+    if near.sum() == 1:
+        c = int(np.argmax(near))
+        on_axis = (np.abs(X[:, 1] - X[c, 1]) <= eps) & (X[:, 0] > X[c, 0] + eps)
+        if on_axis.any():
+            k = np.nonzero(on_axis)[0]
+            mask[k[np.argmin(X[k, 0])], 1] = True
+    return mask
+
+
 def _fixed_mask(fixed_mask, mesh) -> np.ndarray | None:
     """``fixed_mask`` as an (n, 3) bool array (None: nothing held)."""
     if fixed_mask is None:
@@ -241,6 +276,7 @@ def drape_scene(
     shear_law="preset",
     physics="seed",
     weight_rtol: float = 1e-2,
+    weight_tolerance: bool | None = None,
     settle: bool | None = None,
     relax: bool | None = None,
     friction_passes: int = 0,
@@ -268,7 +304,10 @@ def drape_scene(
     has yarn geometry, else none), ``settle`` (a gravity settling step at zero stroke),
     ``relax`` (the final state re-solved without the quasi-static inertia) and the force
     tolerances (experiment with gravity: ``weight_rtol`` times the smallest nodal
-    weight, N; else ``rtol * a_max * h``). An explicit value always wins.
+    weight, N; else ``rtol * a_max * h``; ``weight_tolerance`` True / False chooses the
+    weight-scaled one or not whatever the preset, e.g. for a drape that gravity alone
+    drives, whose nodal forces are far below ``rtol * a_max * h``). An explicit value
+    always wins.
     ``friction_passes`` (quasi-static with tool friction): each press step is solved
     again that many times with the friction's normal forces and normals taken from the
     last solution instead of the step's start (slip still measured from the start), so
@@ -357,7 +396,8 @@ def drape_scene(
             # frictionless quasi-static: the path only selects the fold branch
             path_rtol = rtol if (friction_acts or not quasi_static) else 10.0 * float(rtol)
         gtol = float(rtol) * a_max * h
-        if ph.weight_tolerance and (not _concrete(process.gravity_m_per_s2)
+        by_weight = ph.weight_tolerance if weight_tolerance is None else bool(weight_tolerance)
+        if by_weight and (not _concrete(process.gravity_m_per_s2)
                                     or float(process.gravity_m_per_s2) > 0):
             # the smallest physical force: one node's weight (a third of the smallest
             # triangle's weight per triangle corner, the lightest material)

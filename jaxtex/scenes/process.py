@@ -12,7 +12,8 @@ solved drape reaches each of them through the scene (:mod:`jaxtex.scenes.drape`)
 * ``tool_friction`` -- Coulomb coefficient between fabric and punch and die (not the
   crossover friction of a fabric, which is ``FabricSpec.friction``).
 * ``blank_holder_pressure_Pa`` -- flange pressure (Pa; 0 = no holder).
-* ``stroke_m`` -- travel of the punch pole from the die-top plane (m).
+* ``stroke_m`` -- travel of the punch pole from the die-top plane (m; for the sphere the
+  ball's rise, which may be 0: a fixed ball the sheet falls onto under gravity).
 
 The nominal process of the preprint is all zeros (no weight, frictionless tools, centred,
 unrotated) at the mould's own stroke.
@@ -60,7 +61,7 @@ def validate_process(p: Process) -> None:
     rules = {"tool_friction": (lambda v: v >= 0, "a Coulomb coefficient >= 0"),
              "gravity_m_per_s2": (lambda v: v >= 0, "an acceleration >= 0 in m/s^2"),
              "blank_holder_pressure_Pa": (lambda v: v >= 0, "a pressure >= 0 in Pa"),
-             "stroke_m": (lambda v: v > 0, "a travel > 0 in m")}
+             "stroke_m": (lambda v: v >= 0, "a travel >= 0 in m")}
     for name in PROCESS_FIELDS:
         v = getattr(p, name)
         if isinstance(v, jax.core.Tracer):
