@@ -32,6 +32,19 @@ error exceeds ``refine_above`` therefore gets four more runs (+-2h, +-3h) and re
 the slope of the least-squares quadratic through the seven values (the two-point value
 kept as ``finite_difference_two_point``, the fit's residual as ``metric_jitter`` and
 the slope's ``fd_standard_error``); on the example 3.1e-4.
+**Quasi-static inertia** (``qs_inertia``, default :data:`QS_INERTIA` = 1.0, i.e.
+c = 1.0 d_max / h^2 per node; the drape's own default is 1e-2). Each quasi-static load
+step minimises the potential plus c/2 |x - x_prev|^2. Where a fold snaps through, a
+small c lets the Newton solve jump to whichever neighbouring fold branch its iterates
+fall into, so the final state is not a continuous function of the inputs and a
+central difference straddles a jump. Measured on the command's example since the
+filament bending model (A's d11 7x lower, more and softer folds): at c = 1e-2 d_max/h^2
+all 11 checks were flagged (nonlinearity ~1, steps of 1e-4 relative), with 25 load
+steps 8 of 11, with 50 steps the run took 22 min; at c = 1.0 d_max/h^2 and 5 steps the
+snap is spread over several steps, every step has one minimiser, and the checks agree
+(``benchmarks/results/gradcheck.json``). The adjoint is the same code at any c; what is
+checked is the gradient of the drape at this c, which the report states
+(``base_point.qs_inertia``). ``--qs-inertia 0.01`` checks at the drape's default.
 The gradient-direction check perturbs all parameters at once along the adjoint gradient
 (in units of their scales). A check whose
 two runs end on different fold branches (different fold count or a different stability
@@ -58,6 +71,8 @@ DEFAULT_WRT = ("fabric.friction", "fabric.warp.density_per_m", "fabric.warp.semi
                "fabric.warp.tensile_stiffness_N", "process.cut_angle_deg",
                "process.tool_friction", "process.gravity_m_per_s2", "process.offset_m[0]",
                "process.offset_m[1]", "mold.punch_radius")
+#: quasi-static inertia factor of the checked drape (module docstring)
+QS_INERTIA = 1.0
 # typical magnitudes (the FD step floor for parameters whose value is 0)
 SCALES = {"process.cut_angle_deg": 90.0, "process.rotation_deg": 90.0,
           "process.offset_m": 1e-2, "process.tool_friction": 0.1,
@@ -188,6 +203,7 @@ def gradcheck(fabric, process, mold, *, wrt=DEFAULT_WRT, rel_step: float = 1e-4,
     from jaxtex.scenes.drape import node_areas
 
     t0 = time.perf_counter()
+    scene_kw = {"qs_inertia": QS_INERTIA, **scene_kw}
     say = log or (lambda s: print(s, file=sys.stderr, flush=True))
     fixed_fabric = None
     if hasattr(fabric, "warp"):

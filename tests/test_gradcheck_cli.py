@@ -26,6 +26,7 @@ def test_gradcheck_json_document_and_checks(capsys):
     # the documented base point: no symmetry makes a derivative vanish
     assert rep["base_point"]["process"]["cut_angle_deg"] == 15.0
     assert rep["base_point"]["process"]["offset_m"] == pytest.approx([0.01, 0.005])
+    assert rep["base_point"]["qs_inertia"] == 1.0  # the stated, smoothing inertia
     for c in rep["checks"]:
         assert c["analytic"] != 0.0
         assert not c["branch_changed"]

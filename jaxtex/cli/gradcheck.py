@@ -8,14 +8,17 @@ deviation of wall and flange, axisymmetric part removed) with central finite dif
 along each named input and along the gradient direction itself (module
 :mod:`jaxtex.gradcheck`). The options of ``jaxtex drape``, same names; the base point
 defaults to cut angle 15 deg, offset (10, 5) mm, tool friction 0.2, gravity 9.81 m/s^2
-(so that no symmetry makes a derivative vanish). With ``--json`` stdout is exactly one
-JSON document; progress goes to stderr. Exit status 1 if a check fails ``--tolerance``.
+(so that no symmetry makes a derivative vanish), every load step with the quasi-static
+inertia 1.0 d_max/h^2 per node (``--qs-inertia``; why: :mod:`jaxtex.gradcheck`). With
+``--json`` stdout is exactly one JSON document; progress goes to stderr. Exit status 1 if
+a check fails ``--tolerance``.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 
 
@@ -40,6 +43,11 @@ def register(subparsers) -> None:
     p.add_argument("--no-refine", action="store_true",
                    help="report two-point differences only (no least-squares refit of a "
                         "check above --tolerance)")
+    p.add_argument("--qs-inertia", type=float, default=None,
+                   help="quasi-static inertia of every step, times d_max/h^2 per node "
+                        "(default 1.0: fold snap-through spread over steps, so that the "
+                        "drape is a smooth function of its inputs; the drape's own "
+                        "default is 0.01)")
     p.add_argument("--json", action="store_true", help="print the report as JSON")
     p.set_defaults(func=run)
 
@@ -51,7 +59,12 @@ def run(args) -> int:
 
     if not (0 < args.rtol < 1e-2) or not (0 < args.step < 0.1):
         raise JaxtexError("--rtol must be in (0, 0.01) and --step in (0, 0.1)")
+    if args.qs_inertia is not None and not (math.isfinite(args.qs_inertia)
+                                            and args.qs_inertia > 0):
+        raise JaxtexError(f"--qs-inertia must be a factor > 0, got {args.qs_inertia}")
     d = scene_inputs(args)
+    if args.qs_inertia is not None:
+        d["scene_kw"]["qs_inertia"] = args.qs_inertia
     fabric = d["fabric"]
     if isinstance(fabric, str):
         from jaxtex.fabric import preset
