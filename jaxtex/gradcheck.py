@@ -40,7 +40,8 @@ fall into, so the final state is not a continuous function of the inputs and a
 central difference straddles a jump. Measured on the command's example since the
 filament bending model (A's d11 7x lower, more and softer folds): at c = 1e-2 d_max/h^2
 all 11 checks were flagged (nonlinearity ~1, steps of 1e-4 relative), with 25 load
-steps 8 of 11, with 50 steps the run took 22 min; at c = 1.0 d_max/h^2 and 5 steps the
+steps 8 of 11 flagged, with 50 steps 1 flagged and 2 more above 1e-3 (22 min); at
+c = 1.0 d_max/h^2 and 5 steps the
 snap is spread over several steps, every step has one minimiser, and the checks agree
 (``benchmarks/results/gradcheck.json``). The adjoint is the same code at any c; what is
 checked is the gradient of the drape at this c, which the report states
