@@ -2,15 +2,19 @@
 trends, checked on ensembles (issue 12):
 
 1. ``shear``: lower shear stiffness lowers the fold amplitude (the preprint shows it on
-   the sphere, which is not a study here: optimize/studies.py; checked on the punch and
-   die at cut angle 0);
+   the sphere: ``sphere`` below; checked here on the punch and die at cut angle 0);
 2. ``bending``: higher bending stiffness gives fewer, larger folds (fold count falls,
    the largest fold amplitude rises; between the first and the last bending factor);
 3. ``shear`` at the reference a1212/a1111 = 3/1000: the cut angle turns the fold pattern
    with the yarns (the 4-fold orientation of the flange follows the cut angle);
 4. ``inclusions``: more inclusions lead to one dominant fold (the largest fold's share of
    the flange spectrum power rises) -- measured and reported, the direction is not
-   checked.
+   checked;
+5. ``sphere`` (the sheet draped over a rigid sphere, ``jaxtex drape --mold sphere``):
+   lower shear stiffness lowers the fold amplitude and gives fewer folds;
+   ``sphere-bending``: higher bending stiffness gives fewer, larger folds.
+
+    python benchmarks/bench_studies.py --studies sphere,sphere-bending --seeds 3
 
     python benchmarks/bench_studies.py [--studies bending,shear,inclusions]
         [--seeds 3] [--element 10mm] [--workers 1] [--runs DIR] [--inclusions 0,1,2,3]
@@ -158,7 +162,7 @@ def main(argv=None) -> int:
     for t in tr:
         print(f"{t['verdict']:>13}: {t['trend']}")
     path = os.path.join(res_dir, "trends.json")
-    old, old_seconds = {}, {}
+    old, old_seconds, prev = {}, {}, {}
     if os.path.exists(path):
         with open(path) as fh:
             prev = json.load(fh)
@@ -169,7 +173,9 @@ def main(argv=None) -> int:
                  side=reports[t["study"].split(" ")[0]]["options"].get("side"))
     merged = {**old, **{t["study"] + "|" + t["metric"]: t for t in tr}}
     with open(path, "w") as fh:
-        json.dump({"element": a.element, "seeds": a.seeds,
+        # the top level keeps the first run's size; a trend with its own says its own
+        json.dump({"element": prev.get("element", a.element) if old else a.element,
+                   "seeds": prev.get("seeds", a.seeds) if old else a.seeds,
                    "seconds": {**old_seconds, **timing},
                    "trends": list(merged.values()),
                    "machine": "2-core CPU shared with other jobs (timings are loaded)"},

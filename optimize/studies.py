@@ -12,7 +12,13 @@ parallel, resumable, single-threaded workers; folders ``OUT/<cell>_seed<k>``):
     BDF1 drape of 30 steps over 3 s, the in-plane rigid motion held at the centre) with
     decreasing shear stiffness a1212/a1111 3/1000, 1/1000, 3/10000; and
     ``sphere-bending``: the same drape with bending stiffness D x 1, 4, 16 (the
-    preprint's fewer, larger, smoother folds over the sphere). Measured: not yet run;
+    preprint's fewer, larger, smoother folds over the sphere). Measured (3 seeds, 10 mm,
+    sample A, seed physics with gravity; benchmarks/results/studies/sphere.json,
+    sphere-bending.json): the largest fold 52.3 +- 0.7, 54.4 +- 0.3, 59.8 +- 0.0 mm for
+    a1212/a1111 3/1000, 1/1000, 3/10000 -- it rises, the published trend is reversed --
+    at 9.0, 8.3, 9.0 folds, while the folds on the ball (the wall's spectrum
+    amplitude) fall 9.0, 5.9, 4.1 mm; D x 1, 4, 16: 9.7, 8.0, 8.0 folds (fewer: holds),
+    the largest 41.4, 38.1, 36.4 mm (not larger: reversed);
 (d) ``bending``: bending stiffness D x 1, 4, 16, 64;
 (e) ``inclusions``: 0, 1 x 1, 2 x 2, 3 x 3 stiff square inclusions (A and D x 10, half the
     tile side) in sample A (the drape half of the preprint's study; its shear-frame half

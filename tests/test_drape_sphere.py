@@ -138,5 +138,5 @@ def test_a_quarter_turn_of_the_sheet_gives_the_same_folds():
     x0, f0 = _solve(0.0)
     x1, f1 = _solve(90.0)
     assert f0 > 1e-4  # the square's corners fold
-    assert f1 == pytest.approx(f0, rel=2e-2)
-    assert x1[:, 2].min() == pytest.approx(x0[:, 2].min(), abs=5e-4)
+    assert f1 == pytest.approx(f0, rel=1e-6)  # measured: 6e-16
+    assert x1[:, 2].min() == pytest.approx(x0[:, 2].min(), abs=1e-9)
