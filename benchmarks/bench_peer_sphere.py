@@ -118,7 +118,10 @@ def bdf1_speeds(states: np.ndarray, loads: np.ndarray, duration_s: float) -> lis
 def run_jaxtex_side(mould, args) -> dict:
     """jaxtex's BDF1 drape (``jaxtex.scenes.drape.drape``) of the same sheet, centre x-y held."""
     try:
-        import jaxtex.scenes.drape as drape_mod
+        import importlib
+
+        # the module, not the function jaxtex.scenes.drape that the package exports
+        drape_mod = importlib.import_module("jaxtex.scenes.drape")
     except ImportError as e:
         return {"status": f"not available: {e}"}
     stiffness = {"a1111": peer_warp.A1111_N_PER_M, "a2222": peer_warp.A1111_N_PER_M,
