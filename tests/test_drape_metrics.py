@@ -89,37 +89,44 @@ def test_fold_measure_ring_baseline_matches_the_dense_kernel_and_its_gradient():
     assert float(jax.grad(f)(r) @ v) == pytest.approx(fd, rel=1e-6)
 
 
-def _wavy_plate_sheet(phase=0.0, amp=5e-4, wavelength=0.1):
+def _folded_plate_sheet(n_folds, amp, phase=0.0, lift=1e-3):
+    """A sheet over a flat tool with N azimuthal folds z = lift + h cos(N (theta - phase))."""
     from jaxtex.sheet.handover import uniform_material
     from jaxtex.sheet.mesh import square_mesh
 
     mesh = square_mesh(0.3, 0.005)
     x = np.asarray(mesh.reference_positions()).copy()
-    k = 2 * np.pi / wavelength
-    x[:, 2] = 1e-3 + amp * np.cos(k * x[:, 0] + phase)
-    D = np.diag([2e-5, 1e-5, 0.5e-5])
-    return mesh, uniform_material(mesh.n_tris, 1e3 * np.eye(3), D, 0.2), jnp.asarray(x), k
+    theta = np.arctan2(x[:, 1], x[:, 0])
+    x[:, 2] = lift + amp * np.cos(n_folds * (theta - phase))
+    # isotropic, Poisson 0: W = D0/2 (K11^2 + K22^2 + 2 K12^2)
+    D0 = 2e-5
+    mat = uniform_material(mesh.n_tris, 1e3 * np.eye(3), np.diag([D0, D0, D0 / 2]), 0.2)
+    return mesh, mat, jnp.asarray(x), D0
 
 
-def test_fold_bending_energy_of_cosine_folds_on_a_plate():
-    # z = z0 + h cos(k x) over a flat tool: W = 1/2 D11 (h k^2)^2 <cos^2> = D11 h^2 k^4 / 4
-    # per unit area (small slope h k = 0.03), over the masked area; a shift of the folds
-    # changes nothing, and a sheet lifted off the tool without folds stores nothing
+def test_fold_bending_energy_of_azimuthal_folds_on_a_plate():
+    # z = h cos(N theta) over a flat tool: kappa_tt = -h N^2 cos / r^2, kappa_rt =
+    # h N sin / r^2, so the ring-averaged density is D0 h^2 (N^4 + 2 N^2) / (4 r^4),
+    # summed here over the masked triangles; a turned pattern stores the same, and a
+    # sheet lifted off the tool without folds stores nothing
     from jaxtex.metrics import fold_bending_energy
     from jaxtex.metrics.wrinkles import _plan_r
     from jaxtex.mold import plate
 
     tool = plate()
-    mesh, mat, x, k = _wavy_plate_sheet()
-    r = _plan_r(jnp.mean(x[mesh.tris], axis=1))
-    area = float(jnp.sum(mesh.area / (1.0 + jnp.exp(-(r - 0.05) / 2e-3))))
-    expected = 2e-5 * (5e-4) ** 2 * k ** 4 / 4 * area
+    n, h = 6, 1e-3
+    mesh, mat, x, D0 = _folded_plate_sheet(n, h)
+    rc = np.asarray(_plan_r(jnp.mean(jnp.asarray(mesh.reference_positions())[mesh.tris], 1)))
+    mask = 1.0 / (1.0 + np.exp(-(rc - 0.05) / 2e-3))
+    expected = float(np.sum(np.asarray(mesh.area) * mask * D0 * h ** 2 * (n ** 4 + 2 * n ** 2)
+                            / (4 * rc ** 4)))
     e = float(fold_bending_energy(x, tool, mesh, mat))
     assert e == pytest.approx(expected, rel=0.05)
-    shifted = float(fold_bending_energy(_wavy_plate_sheet(phase=1.0)[2], tool, mesh, mat))
-    assert shifted == pytest.approx(e, rel=0.02)
-    lifted = float(fold_bending_energy(_wavy_plate_sheet(amp=0.0)[2], tool, mesh, mat))
-    assert abs(lifted) < 1e-12 * e
+    turned = float(fold_bending_energy(_folded_plate_sheet(n, h, phase=0.2)[2], tool, mesh,
+                                       mat))
+    assert turned == pytest.approx(e, rel=0.02)
+    lifted = float(fold_bending_energy(_folded_plate_sheet(n, 0.0)[2], tool, mesh, mat))
+    assert abs(lifted) < 1e-9 * e
 
 
 def test_fold_bending_energy_gradient_matches_central_differences():
@@ -140,3 +147,35 @@ def test_fold_bending_energy_gradient_matches_central_differences():
     h = 1e-6
     fd = (float(f(x + h * v)) - float(f(x - h * v))) / (2 * h)
     assert float(jnp.sum(jax.grad(f)(x) * v)) == pytest.approx(fd, rel=1e-5)
+
+
+def _spiral_flange(n_folds, amp, lean_per_m):
+    # crest azimuth theta_k(r) = 2 pi k / n + lean_per_m * r: crest lines at
+    # atan(r * lean_per_m) to the radial direction
+    r = np.linspace(0.125, 0.30, 70)
+    th = np.linspace(-np.pi, np.pi, 720, endpoint=False)
+    R, T = np.meshgrid(r, th)
+    z = amp * np.maximum(np.cos(n_folds * (T - lean_per_m * R)), 0.0) ** 8
+    return np.stack([R.ravel() * np.cos(T.ravel()), R.ravel() * np.sin(T.ravel()), z.ravel()], 1)
+
+
+def test_fold_list_gives_each_folds_azimuth_amplitude_wavelength_and_orientation():
+    from jaxtex.metrics import fold_list
+
+    folds = fold_list(_flange(8, 0.004), MOLD, element_m=0.005)
+    assert len(folds) == 8
+    r = folds[0]["ring_radius_m"]
+    az = np.sort(np.mod([f["azimuth_deg"] for f in folds], 360.0))
+    np.testing.assert_allclose(az, 45.0 * np.arange(8), atol=0.5)
+    for f in folds:
+        assert f["region"] == "flange"
+        assert f["amplitude_m"] == pytest.approx(0.004, abs=3e-4)
+        assert f["wavelength_m"] == pytest.approx(2 * np.pi * r / 8, rel=0.02)
+        assert abs(f["orientation_deg"]) < 1.0
+    # folds leaning 25 deg at the ring: the crest-line fit recovers the lean
+    lean = np.tan(np.radians(25.0)) / r
+    spiral = fold_list(_spiral_flange(6, 0.004, lean), MOLD, element_m=0.005)
+    assert len(spiral) == 6
+    for f in spiral:
+        assert f["orientation_deg"] == pytest.approx(25.0, abs=0.5)
+    assert fold_list(_flange(0, 0.0), MOLD, element_m=0.005) == []

@@ -356,12 +356,18 @@ def final_max_speed(res) -> float | None:
 
 def write_outputs(res, out_dir, *, name: str = "drape", vtu: bool = True) -> dict:
     """Write every output file of a :class:`DrapeResult` into ``out_dir``; return summary."""
+    import jax.numpy as jnp
     import numpy as np
 
     from jaxtex.io.ply import write_ply
     from jaxtex.io.states import save_states
     from jaxtex.io.vtu import write_vtu_series
-    from jaxtex.metrics import self_intersections, wrinkle_metrics
+    from jaxtex.metrics import (
+        fold_bending_energy,
+        fold_list,
+        self_intersections,
+        wrinkle_metrics,
+    )
     from jaxtex.plot.drape import height_map_png, side_view_png
 
     os.makedirs(out_dir, exist_ok=True)
@@ -412,6 +418,9 @@ def write_outputs(res, out_dir, *, name: str = "drape", vtu: bool = True) -> dic
         json.dump({"settings": res.settings, "steps": res.log()}, fh, indent=1)
     files.append("log.json")
     w = wrinkle_metrics(final, res.mold, t=t_final, element_m=res.settings["h_m"])
+    folds = fold_list(final, res.mold, t=t_final, element_m=res.settings["h_m"])
+    fold_energy = float(fold_bending_energy(jnp.asarray(final), res.mold, res.mesh, mat,
+                                            t_final))
     from jaxtex.metrics.outline import median_azimuth_change_deg, plan_rotation_deg
 
     X0 = np.asarray(res.x0)
@@ -427,6 +436,10 @@ def write_outputs(res, out_dir, *, name: str = "drape", vtu: bool = True) -> dic
         "fold_count_wall": w["fold_count_wall"],
         "max_fold_amplitude_m": w["max_fold_amplitude_m"],
         "sector_amplitude_m": w["sector_amplitude_m"],
+        # each fold on the middle counting ring: azimuth, amplitude, width, wavelength,
+        # orientation to the radial direction (jaxtex.metrics.fold_list)
+        "folds": folds,
+        "fold_bending_energy_J": fold_energy,
         "final_state_stable": res.step_stats[-1].get("stable") if res.step_stats else None,
         # BDF1: the largest node speed of the last step (how near the sheet is to rest)
         "final_max_speed_m_s": final_max_speed(res),

@@ -21,12 +21,15 @@ Definitions (all lengths in m, plan radius r = sqrt(x^2 + y^2) of the *formed* n
   over the wall and flange, the RMS out-of-surface deviation left after removing the
   axisymmetric part. Zero for a perfectly axisymmetric drape.
 * **fold_bending_energy** (differentiable, J): the bending energy stored in folds,
-  sum_T m_T (W_T(x) - W_T(p(x))) over the triangles T of the wall and flange (smooth mask
-  m_T of the centroid's plan radius, as in fold_measure), W_T the sheet's own discrete
-  bending energy (:func:`jaxtex.sheet.energy.bending_element_energies`) and p(x) = x -
-  delta grad(sdf) the nodes projected onto the reference surface: the energy of the
-  formed sheet less that of the same material lying flush on the tool, so zero without
-  folds and independent of where the folds sit.
+  sum_T m_T A_T 1/2 k'_T . D_T k'_T over the triangles of the wall and flange (smooth
+  mask m_T of the centroid's plan radius, as in fold_measure; A_T the area), where k'_T
+  is the Voigt vector, in material axes, of the curvature-change tensor
+  (:func:`jaxtex.sheet.bending.curvature`, Lagrangian) less its axisymmetric part: the
+  tensor is written in the reference polar frame (radial, hoop) at the triangle's
+  reference centroid, its three components' Gaussian ring means over the reference
+  radius (width ``sigma``, area weights, on the radial grid of the ring baseline) are
+  removed, and the rest is turned back. Zero for an axisymmetric drape (and a sheet
+  flush on the tool), never negative, independent of where the folds sit.
 * **fold_count** (integer, host): on rings of width ``ring_width`` in the flange
   (r >= die_radius + die_fillet) and in the wall (0.5 punch_radius <= r < die_radius +
   die_fillet), bin the ring's nodes by angle (``n_bins`` bins; each bin keeps the largest
@@ -49,7 +52,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jaxtex.sheet.energy import bending_element_energies
+from jaxtex.sheet.bending import curvature
+from jaxtex.sheet.membrane import rotation
 
 
 def region_radii(mold) -> tuple[float, float]:
@@ -126,21 +130,32 @@ def fold_measure(x, mold, node_area, sigma: float = 0.01, t=1.0):
     return jnp.sqrt(jnp.sum(w * (delta - b) ** 2) / jnp.sum(w))
 
 
-def fold_bending_energy(x, mold, mesh, material, t=1.0):
+def fold_bending_energy(x, mold, mesh, material, t=1.0, sigma: float = 0.01):
     """Bending energy (J) stored in the folds of wall and flange (see module); scalar.
 
     ``x`` (n, 3) m in the mould frame, ``mesh`` a :class:`~jaxtex.sheet.mesh.SheetMesh`,
-    ``material`` its :class:`~jaxtex.sheet.material.SheetMaterial` (D in N*m).
+    ``material`` its :class:`~jaxtex.sheet.material.SheetMaterial` (D in N*m; a scalar
+    yarn angle), ``sigma`` the width (m) of the ring means, as in :func:`fold_measure`.
     """
-    sdf = lambda p: mold.reference_sdf(p, t)  # noqa: E731
-    delta = surface_deviation(x, mold, t)
-    normal = jax.vmap(jax.grad(sdf))(x)
-    flush = x - delta[:, None] * normal
+    eye = jnp.eye(2)
+    K = jax.vmap(curvature, in_axes=(0, 0, None))(x[mesh.bend_conn], mesh.bend_G, eye)
+    Xc = jnp.mean(mesh.X[mesh.tris], axis=1)
+    R0 = jnp.sqrt(jnp.sum(Xc ** 2, axis=1) + 1e-30)
+    c, s = Xc[:, 0] / R0, Xc[:, 1] / R0
+    Q = jnp.stack([jnp.stack([c, -s], -1), jnp.stack([s, c], -1)], -2)  # (t, 2, 2) [e_r e_t]
+    P = jnp.einsum("tji,tjk,tkl->til", Q, K, Q)  # polar components
+    w = mesh.area
+    comps = (P[:, 0, 0], P[:, 1, 1], P[:, 0, 1])
+    mean = [_baseline_at_nodes(R0, v, w, sigma) for v in comps]
+    dP = jnp.stack([jnp.stack([comps[0] - mean[0], comps[2] - mean[2]], -1),
+                    jnp.stack([comps[2] - mean[2], comps[1] - mean[1]], -1)], -2)
+    Rm = rotation(material.cut_angle_rad)
+    dK = jnp.einsum("ij,tjk,tkl,tml,mn->tin", Rm.T, Q, dP, Q, Rm)  # material axes
+    k = jnp.stack([dK[:, 0, 0], dK[:, 1, 1], 2.0 * dK[:, 0, 1]], -1)
     r = _plan_r(jnp.mean(x[mesh.tris], axis=1))
     r_pole, _ = region_radii(mold)
     m = 1.0 / (1.0 + jnp.exp(-(r - r_pole) / 2e-3))
-    return jnp.sum(m * (bending_element_energies(x, mesh, material)
-                        - bending_element_energies(flush, mesh, material)))
+    return jnp.sum(m * w * 0.5 * jnp.einsum("ti,tij,tj->t", k, material.D, k))
 
 
 def ring_profile(x, *, bin_m: float = 0.005, r_max: float | None = None):
@@ -157,11 +172,11 @@ def ring_profile(x, *, bin_m: float = 0.005, r_max: float | None = None):
     return 0.5 * (edges[:-1] + edges[1:]), z, cnt
 
 
-def _count_runs(sig, covered, thr, wrap):
-    """Distinct runs of ``sig`` above thr (hysteresis thr/2) over covered bins."""
+def _runs(sig, covered, thr, wrap):
+    """Runs of ``sig`` above thr (hysteresis thr/2) over covered bins: lists of bins."""
     n = len(sig)
     if not covered.any():
-        return 0
+        return []
     if wrap:
         # start the scan at a bin that is covered and below thr/2 (if any)
         low = np.where(covered & (sig < 0.5 * thr))[0]
@@ -169,50 +184,50 @@ def _count_runs(sig, covered, thr, wrap):
         order = (np.arange(n) + start) % n
     else:
         order = np.arange(n)
-    count, inside = 0, False
+    runs, current = [], None
     for k in order:
         if not covered[k]:
-            inside = False
+            current = None
             continue
-        if not inside and sig[k] > thr:
-            count, inside = count + 1, True
-        elif inside and sig[k] < 0.5 * thr:
-            inside = False
-    return count
+        if current is None and sig[k] > thr:
+            current = [int(k)]
+            runs.append(current)
+        elif current is not None:
+            if sig[k] < 0.5 * thr:
+                current = None
+            else:
+                current.append(int(k))
+    return runs
+
+
+def _ring_signal(r, theta, dev, rk, width, n_bins):
+    """(selection, bin of each selected node, per-bin max amplitude, covered, wrap) of the
+    ring at radius ``rk``, or None where it holds fewer than 8 nodes."""
+    sel = np.abs(r - rk) <= 0.5 * width
+    if sel.sum() < 8:
+        return None
+    bins = ((theta[sel] + np.pi) / (2 * np.pi) * n_bins).astype(int) % n_bins
+    sig = np.full(n_bins, -np.inf)
+    np.maximum.at(sig, bins, dev[sel])  # dev: the amplitude above the ring baseline
+    covered = np.isfinite(sig)
+    # single empty bins inside covered arcs: fill from neighbours (uneven density)
+    gap = ~covered & np.roll(covered, 1) & np.roll(covered, -1)
+    sig[gap] = np.maximum(np.roll(sig, 1)[gap], np.roll(sig, -1)[gap])
+    covered = covered | gap
+    return sel, bins, np.where(covered, sig, 0.0), covered, bool(covered.all())
 
 
 def _ring_counts(r, theta, dev, radii, width, n_bins, thr):
     counts = []
     for rk in radii:
-        sel = np.abs(r - rk) <= 0.5 * width
-        if sel.sum() < 8:
-            counts.append(0)
-            continue
-        d = dev[sel]
-        b = 0.0  # dev is already the amplitude above the interpolated ring baseline
-        bins = ((theta[sel] + np.pi) / (2 * np.pi) * n_bins).astype(int) % n_bins
-        sig = np.full(n_bins, -np.inf)
-        np.maximum.at(sig, bins, d - b)
-        covered = np.isfinite(sig)
-        # single empty bins inside covered arcs: fill from neighbours (uneven density)
-        gap = ~covered & np.roll(covered, 1) & np.roll(covered, -1)
-        sig[gap] = np.maximum(np.roll(sig, 1)[gap], np.roll(sig, -1)[gap])
-        covered = covered | gap
-        wrap = bool(covered.all())
-        counts.append(_count_runs(np.where(covered, sig, 0.0), covered, thr, wrap))
+        ring = _ring_signal(r, theta, dev, rk, width, n_bins)
+        counts.append(0 if ring is None else len(_runs(ring[2], ring[3], thr, ring[4])))
     return counts
 
 
-def wrinkle_metrics(x, mold, *, t: float = 1.0, threshold_m: float = 1e-3,
-                    ring_width: float | None = None, n_rings: int = 5, n_bins: int = 120,
-                    n_sectors: int = 8, element_m: float | None = None) -> dict:
-    """Host-side fold statistics of a formed state ``x`` (n, 3) in m (see module docstring).
-
-    Returns a dict: fold_count, fold_count_flange, fold_count_wall, ring counts and radii,
-    max_fold_amplitude_m, sector_amplitude_m (n_sectors,), region amplitudes, and the
-    ring-averaged height profile.
-    """
-    x = np.asarray(x, dtype=np.float64)
+def _fold_field(x, mold, t, element_m, ring_width, n_bins, n_rings) -> dict:
+    """Per-node plan radius, azimuth, deviation and fold amplitude (deviation above the
+    counting baseline), the regions' radii and the counting rings of ``x`` (n, 3)."""
     dev = np.asarray(surface_deviation(jnp.asarray(x), mold, t))
     r = np.hypot(x[:, 0], x[:, 1])
     theta = np.arctan2(x[:, 1], x[:, 0])
@@ -230,7 +245,6 @@ def wrinkle_metrics(x, mold, *, t: float = 1.0, threshold_m: float = 1e-3,
         cen.append(float(np.mean(r[s])))
         val.append(float(np.percentile(dev[s], 20.0)))
     base = np.interp(r, np.asarray(cen), np.asarray(val))
-    amp = dev - base
     # flange rings: from just outside the fillet to where the material covers <half a ring
     r_edge = _coverage_radius(r, theta, n_bins, 0.5)
     lo_f = r_fl + width
@@ -238,6 +252,114 @@ def wrinkle_metrics(x, mold, *, t: float = 1.0, threshold_m: float = 1e-3,
                 else np.array([]))
     wall_radii = np.linspace(r_pole + width, r_fl - width, n_rings) if r_fl - width > r_pole \
         + width else np.array([])
+    return {"r": r, "theta": theta, "dev": dev, "amp": dev - base, "h": h, "width": width,
+            "r_pole": r_pole, "r_flange": r_fl, "r_edge": r_edge, "flange_radii": fl_radii,
+            "wall_radii": wall_radii}
+
+
+def _crest_azimuth(theta, amp, floor):
+    """Amplitude-weighted circular mean azimuth (rad) of nodes above ``floor``."""
+    w = np.maximum(amp - floor, 0.0)
+    return float(np.angle(np.sum(w * np.exp(1j * theta))))
+
+
+def fold_list(x, mold, *, t: float = 1.0, threshold_m: float = 1e-3,
+              ring_width: float | None = None, n_rings: int = 5, n_bins: int = 120,
+              element_m: float | None = None) -> list[dict]:
+    """Each fold as an engineer would measure it on a scan (host; ``x`` (n, 3) m).
+
+    The folds are the runs above ``threshold_m`` (hysteresis threshold/2) on one counting
+    ring (rings as in :func:`wrinkle_metrics`): in the region whose median count is
+    ``fold_count``, the ring with that count nearest the region's middle. Per fold:
+    ``region`` and ``ring_radius_m``;
+    ``azimuth_deg`` of its crest (amplitude-weighted circular mean of the run's nodes
+    above threshold/2; 0 = +x, counter-clockwise); ``amplitude_m`` (largest amplitude
+    above the counting baseline); ``width_m`` (arc length of the run on the ring);
+    ``wavelength_m`` (mean crest-to-crest arc length to its neighbours on the ring; None
+    for a lone fold); ``orientation_deg``, the angle of the crest line to the radial
+    direction in plan, atan(r dtheta/dr) of a straight-line fit of the crest azimuth
+    over the rings where the fold is found (0 = a radial fold, > 0 leaning
+    counter-clockwise outward; None where it is found on one ring only).
+    """
+    x = np.asarray(x, dtype=np.float64)
+    f = _fold_field(x, mold, t, element_m, ring_width, n_bins, n_rings)
+    r, theta, amp = f["r"], f["theta"], f["amp"]
+    # the region and ring that fold_count reports: the region with more folds (median
+    # over its rings), the ring with the median count nearest the region's middle
+    best = None
+    for region, radii in (("flange", f["flange_radii"]), ("wall", f["wall_radii"])):
+        if len(radii):
+            counts = _ring_counts(r, theta, amp, radii, f["width"], n_bins, threshold_m)
+            med = int(np.median(counts))
+            if best is None or med > best[2]:
+                best = (region, radii, med, counts)
+    if best is None:
+        return []
+    region, radii, med, counts = best
+
+    def crests(rk):
+        ring = _ring_signal(r, theta, amp, rk, f["width"], n_bins)
+        if ring is None:
+            return []
+        sel, bins, sig, covered, wrap = ring
+        out = []
+        for run in _runs(sig, covered, threshold_m, wrap):
+            on = sel.copy()
+            on[sel] = np.isin(bins, run)
+            out.append({"azimuth": _crest_azimuth(theta[on], amp[on], 0.5 * threshold_m),
+                        "amplitude_m": float(amp[on].max()),
+                        "width_m": float(len(run) * 2 * np.pi / n_bins * rk)})
+        return out
+
+    at_median = [k for k, c in enumerate(counts) if c == med] or [len(radii) // 2]
+    mid = min(at_median, key=lambda k: abs(k - (len(radii) - 1) / 2))
+    r_mid = float(radii[mid])
+    folds = crests(r_mid)
+    others = [(float(rk), crests(rk)) for k, rk in enumerate(radii) if k != mid]
+    az = np.array([c["azimuth"] for c in folds])
+    out = []
+    for i, c in enumerate(folds):
+        if len(folds) > 1:
+            gaps = np.abs(np.angle(np.exp(1j * (np.delete(az, i) - az[i]))))
+            near = np.sort(gaps)[:2]
+            wavelength = float(np.mean(near) * r_mid)
+            half = 0.5 * float(near[0])
+        else:
+            wavelength, half = None, np.pi / 2
+        # the same crest on the other rings: the nearest one within half the spacing
+        pts = [(r_mid, 0.0)]
+        for rk, cs in others:
+            if cs:
+                d = [float(np.angle(np.exp(1j * (o["azimuth"] - c["azimuth"])))) for o in cs]
+                k = int(np.argmin(np.abs(d)))
+                if abs(d[k]) < half:
+                    pts.append((rk, d[k]))
+        orientation = None
+        if len(pts) >= 2:
+            rr, dth = np.array(pts).T
+            slope = np.polyfit(rr, dth, 1)[0]
+            orientation = float(np.degrees(np.arctan(r_mid * slope)))
+        out.append({"region": region, "ring_radius_m": r_mid,
+                    "azimuth_deg": float(np.degrees(c["azimuth"])),
+                    "amplitude_m": c["amplitude_m"], "width_m": c["width_m"],
+                    "wavelength_m": wavelength, "orientation_deg": orientation})
+    return out
+
+
+def wrinkle_metrics(x, mold, *, t: float = 1.0, threshold_m: float = 1e-3,
+                    ring_width: float | None = None, n_rings: int = 5, n_bins: int = 120,
+                    n_sectors: int = 8, element_m: float | None = None) -> dict:
+    """Host-side fold statistics of a formed state ``x`` (n, 3) in m (see module docstring).
+
+    Returns a dict: fold_count, fold_count_flange, fold_count_wall, ring counts and radii,
+    max_fold_amplitude_m, sector_amplitude_m (n_sectors,), region amplitudes, and the
+    ring-averaged height profile.
+    """
+    x = np.asarray(x, dtype=np.float64)
+    f = _fold_field(x, mold, t, element_m, ring_width, n_bins, n_rings)
+    r, theta, amp, dev, h = f["r"], f["theta"], f["amp"], f["dev"], f["h"]
+    r_pole, r_fl, width, r_edge = f["r_pole"], f["r_flange"], f["width"], f["r_edge"]
+    fl_radii, wall_radii = f["flange_radii"], f["wall_radii"]
     c_fl = _ring_counts(r, theta, amp, fl_radii, width, n_bins, threshold_m)
     c_wall = _ring_counts(r, theta, amp, wall_radii, width, n_bins, threshold_m)
     n_fl = int(np.median(c_fl)) if len(c_fl) else 0
