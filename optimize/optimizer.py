@@ -207,7 +207,8 @@ def run_study(fabric, process, mold, names, out, *, scene_kw: dict, ensemble: in
               first_seed: int = 0, cut_sd_deg: float = 1.0, offset_sd_m: float = 2e-3,
               iterations: int = 6, lr: float = 0.4, max_seconds: float | None = None,
               areal_weight: str = "free", cvar: float | None = None, fine: bool = True,
-              method: str = "gd", log: Callable[[str], None] | None = None) -> dict:
+              method: str = "gd", smooth_inertia: float | None = None,
+              log: Callable[[str], None] | None = None) -> dict:
     """The ``jaxtex optimize`` study: the robust objective of ``ensemble`` members on the
     mesh of ``scene_kw`` (:class:`~optimize.robust.RobustObjective`), optimised from the
     start design (:func:`optimize.design.start_design`, cut angle from ``process``) by
@@ -216,7 +217,14 @@ def run_study(fabric, process, mold, names, out, *, scene_kw: dict, ensemble: in
     ``summary.json`` (after every iteration, the best design so far; module docstring of
     the CLI for its keys), ``convergence.png``, ``height_before.png`` /
     ``height_after.png`` (member 0, coarse mesh; ``_fine`` for the fine mesh). Returns
-    the summary dict (metric values in mm)."""
+    the summary dict (metric values in mm).
+
+    ``smooth_inertia``: optimise on the drape with this quasi-static inertia factor
+    (``drape_scene(qs_inertia=...)``; 1.0 spreads the snap-through of folds over load
+    steps, so every member is a smooth function of the design and single-member
+    gradients agree: ``benchmarks/bench_gradient_coherence.py``), then evaluate the
+    baseline and the optimum on the drape of ``scene_kw`` itself with the same members
+    (``*_physical`` entries); the fine re-simulation is of that drape too."""
     from pathlib import Path
 
     from jaxtex.gradcheck import explicit_yarn_axes
@@ -239,7 +247,12 @@ def run_study(fabric, process, mold, names, out, *, scene_kw: dict, ensemble: in
                            offset_sd_m=offset_sd_m)
     say(f"optimize: {len(members)} members, variables {', '.join(names)}; start "
         + ", ".join(f"{k} = {v:g}" for k, v in d0.items()))
-    obj = RobustObjective(fabric, process, mold, names, members, scene_kw, u0,
+    if smooth_inertia is not None and not (math.isfinite(smooth_inertia)
+                                           and smooth_inertia > 0):
+        raise JaxtexError(f"--smooth-inertia must be a factor > 0, got {smooth_inertia!r}")
+    opt_kw = scene_kw if smooth_inertia is None else {**scene_kw,
+                                                      "qs_inertia": smooth_inertia}
+    obj = RobustObjective(fabric, process, mold, names, members, opt_kw, u0,
                           areal_weight=areal_weight, cvar=cvar)
 
     def forward_seconds():
@@ -254,7 +267,8 @@ def run_study(fabric, process, mold, names, out, *, scene_kw: dict, ensemble: in
     settings = {"element_m": scene_kw.get("element_m"), "side_m": scene_kw.get("side_m"),
                 "stroke_m": float(process.stroke_m), "physics": scene_kw.get("physics"),
                 "n_steps": scene_kw.get("n_steps", 5), "nodes": obj.n_nodes, "lr": lr,
-                "method": method,
+                "method": method, "smooth_inertia": smooth_inertia,
+                "qs_inertia": scene_kw.get("qs_inertia", 1e-2),
                 "iterations_max": iterations, "max_seconds": max_seconds,
                 "areal_weight": areal_weight, "vars": list(names),
                 "branch_check": {"rho_low": RHO_LOW, "rho_high": RHO_HIGH}}
@@ -301,6 +315,13 @@ def run_study(fabric, process, mold, names, out, *, scene_kw: dict, ensemble: in
     write(res, stopped=res["stopped"])
     _plot_convergence(out / "convergence.png", summary)
     _heights(out, "", obj.tris, res["baseline"]["states"][0], res["best"]["states"][0])
+    phys_info: dict = {}
+    if smooth_inertia is not None:
+        say("optimize: baseline and optimum on the drape's own inertia "
+            f"{scene_kw.get('qs_inertia', 1e-2):g}")
+        phys_info = _reevaluate("physical", fabric, process, mold, names, members,
+                                scene_kw, u0, res["u"], areal_weight, cvar)[0]
+        write(res, stopped=res["stopped"], **phys_info)
     fine_info: dict = {"fine": "skipped (--no-fine)"}
     if fine:
         est = reserve()
@@ -311,27 +332,38 @@ def run_study(fabric, process, mold, names, out, *, scene_kw: dict, ensemble: in
             kw = {**scene_kw, "element_m": 0.5 * scene_kw["element_m"]}
             say(f"optimize: re-simulating baseline and optimum at {kw['element_m'] * 1e3:g} "
                 "mm elements")
-            fobj = RobustObjective(fabric, process, mold, names, members, kw, u0,
-                                   areal_weight=areal_weight, cvar=cvar)
-            tf = time.perf_counter()
-            b = fobj.value(u0)
-            o = fobj.value(res["u"])
-            paired = standard_error(b["values"] - o["values"])
-            fine_info = {"fine": "completed", "baseline_fine": 1e3 * b["J"],
-                         "optimized_fine": 1e3 * o["J"],
-                         "spread_fine": _mm_or_none(b["se"]),
-                         "spread_fine_optimized": _mm_or_none(o["se"]),
-                         "spread_fine_paired": _mm_or_none(paired),
-                         "improvement_fine": 1.0 - o["J"] / b["J"] if b["J"] > 0 else None,
-                         "significant_fine": bool(b["se"] is not None
-                                                  and b["J"] - o["J"] > 2 * b["se"]),
-                         "members_baseline_fine": (1e3 * b["values"]).tolist(),
-                         "members_optimized_fine": (1e3 * o["values"]).tolist(),
-                         "fine_nodes": fobj.n_nodes, "element_fine_m": kw["element_m"],
-                         "seconds_fine": time.perf_counter() - tf}
+            fine_info, fobj, b, o = _reevaluate("fine", fabric, process, mold, names,
+                                                members, kw, u0, res["u"], areal_weight,
+                                                cvar)
+            fine_info.update(fine="completed", fine_nodes=fobj.n_nodes,
+                             element_fine_m=kw["element_m"])
             _heights(out, "_fine", fobj.tris, b["states"][0], o["states"][0])
-    write(res, stopped=res["stopped"], **fine_info)
+    write(res, stopped=res["stopped"], **phys_info, **fine_info)
     return summary
+
+
+def _reevaluate(tag, fabric, process, mold, names, members, scene_kw, u0, u1,
+                areal_weight, cvar):
+    """Baseline ``u0`` and optimum ``u1`` on another drape (``scene_kw``) with the same
+    members: (summary entries suffixed ``_tag``, the objective, both evaluations)."""
+    from optimize.robust import RobustObjective, standard_error
+
+    obj = RobustObjective(fabric, process, mold, names, members, scene_kw, u0,
+                          areal_weight=areal_weight, cvar=cvar)
+    t = time.perf_counter()
+    b, o = obj.value(u0), obj.value(u1)
+    paired = standard_error(b["values"] - o["values"])
+    info = {f"baseline_{tag}": 1e3 * b["J"], f"optimized_{tag}": 1e3 * o["J"],
+            f"spread_{tag}": _mm_or_none(b["se"]),
+            f"spread_{tag}_optimized": _mm_or_none(o["se"]),
+            f"spread_{tag}_paired": _mm_or_none(paired),
+            f"improvement_{tag}": 1.0 - o["J"] / b["J"] if b["J"] > 0 else None,
+            f"significant_{tag}": bool(b["se"] is not None
+                                       and b["J"] - o["J"] > 2 * b["se"]),
+            f"members_baseline_{tag}": (1e3 * b["values"]).tolist(),
+            f"members_optimized_{tag}": (1e3 * o["values"]).tolist(),
+            f"seconds_{tag}": time.perf_counter() - t}
+    return info, obj, b, o
 
 
 def _heights(out, suffix, tris, before, after):

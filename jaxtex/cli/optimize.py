@@ -57,6 +57,10 @@ def register(subparsers) -> None:
                    help="yarn-angle error sd of the members, deg (default 1)")
     p.add_argument("--offset-sd", default="2mm",
                    help="placement error sd of the members per axis (default 2mm)")
+    p.add_argument("--smooth-inertia", default=None,
+                   help="optimise on the drape with this quasi-static inertia factor (e.g. "
+                   "1.0: fold snaps spread over load steps, coherent gradients), then "
+                   "evaluate baseline and optimum on the drape's own (0.01)")
     p.add_argument("--no-fine", action="store_true",
                    help="skip the re-simulation at half the element size")
     p.set_defaults(func=run)
@@ -95,6 +99,8 @@ def run(args) -> int:
                                                           lo=0.0)
     cvar = None if args.cvar is None else _number("--cvar", args.cvar, lo=0.0, hi=1.0)
     cut_sd = _number("--cut-sd", args.cut_sd, lo=0.0, open_lo=False)
+    smooth = None if args.smooth_inertia is None else _number("--smooth-inertia",
+                                                              args.smooth_inertia, lo=0.0)
     offset_sd = parse_length(args.offset_sd, "--offset-sd") if str(
         args.offset_sd).strip() not in ("0", "0mm") else 0.0
     d = scene_inputs(args)
@@ -113,11 +119,14 @@ def run(args) -> int:
                   ensemble=ensemble, first_seed=args.seed, cut_sd_deg=cut_sd,
                   offset_sd_m=offset_sd, iterations=iterations, lr=lr, max_seconds=max_s,
                   areal_weight=args.areal_weight, cvar=cvar, fine=not args.no_fine,
-                  method=args.method, log=log)
+                  method=args.method, smooth_inertia=smooth, log=log)
     before, after = s["design_before"], s["design_after"]
     rows = [[k, before[k], after[k]] for k in before if k != "on_bound"]
     rows.append([f"{s['metric']['name']} ({s['metric']['unit']})", s["baseline"],
                  s["optimized"]])
+    if s.get("baseline_physical") is not None:
+        rows.append(["  on the drape's own inertia", s["baseline_physical"],
+                     s["optimized_physical"]])
     if s.get("baseline_fine") is not None:
         rows.append(["  at half the element size", s["baseline_fine"], s["optimized_fine"]])
     rows.append(["standard error (mm)", s["spread"], s["spread_optimized"]])
