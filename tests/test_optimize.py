@@ -168,6 +168,26 @@ def test_two_steps_on_the_tiny_drape_lower_the_objective(tiny):
     assert res["best"]["J"] < res["baseline"]["J"]
 
 
+def test_smoothed_study_is_judged_on_the_drapes_own_inertia(tmp_path):
+    # the smoothed objective is optimised, the physical one reports; at the drape's own
+    # inertia (0.01) the two coincide, at 1.0 they differ (folds held back)
+    from jaxtex.mold import punch_die
+    from jaxtex.scenes import Process
+    from optimize.optimizer import run_study
+
+    mold = punch_die(punch_radius=0.05, die_radius=0.053, die_fillet=0.005, stroke=0.015)
+    proc = Process(cut_angle_deg=15.0, stroke_m=mold.stroke)
+    kw = dict(scene_kw=TINY_KW, ensemble=2, iterations=0, fine=False)
+    same = run_study(preset("A"), proc, mold, ["friction"], tmp_path / "a",
+                     smooth_inertia=1e-2, **kw)
+    assert same["baseline_physical"] == pytest.approx(same["baseline"], rel=1e-9)
+    smooth = run_study(preset("A"), proc, mold, ["friction"], tmp_path / "b",
+                       smooth_inertia=1.0, **kw)
+    assert smooth["baseline_physical"] == pytest.approx(same["baseline"], rel=1e-9)
+    assert abs(smooth["baseline"] - same["baseline"]) > 1e-3 * same["baseline"]
+    assert smooth["settings"]["smooth_inertia"] == 1.0
+
+
 # ----------------------------------------------------------------------------- CLI
 
 
