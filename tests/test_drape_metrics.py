@@ -179,3 +179,18 @@ def test_fold_list_gives_each_folds_azimuth_amplitude_wavelength_and_orientation
     for f in spiral:
         assert f["orientation_deg"] == pytest.approx(25.0, abs=0.5)
     assert fold_list(_flange(0, 0.0), MOLD, element_m=0.005) == []
+
+
+def test_a_fold_across_the_seam_of_a_partly_covered_ring_counts_once():
+    # the ring's material covers azimuths -150..150 deg through 180 (a gap at 0): one
+    # fold centred on theta = 180 deg must count once, not as two runs at +-180
+    r = np.linspace(0.125, 0.30, 70)
+    th = np.radians(np.linspace(30.0, 330.0, 601))
+    R, T = np.meshgrid(r, th)
+    z = 0.004 * np.maximum(np.cos(T - np.pi), 0.0) ** 8
+    x = np.stack([R.ravel() * np.cos(T.ravel()), R.ravel() * np.sin(T.ravel()), z.ravel()], 1)
+    from jaxtex.metrics import fold_list
+
+    assert wrinkle_metrics(x, MOLD, element_m=0.005)["fold_count_flange"] == 1
+    folds = fold_list(x, MOLD, element_m=0.005)
+    assert len(folds) == 1 and abs(abs(folds[0]["azimuth_deg"]) - 180.0) < 0.5

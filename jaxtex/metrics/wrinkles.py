@@ -181,9 +181,10 @@ def _runs(sig, covered, thr, wrap):
         # start the scan at a bin that is covered and below thr/2 (if any)
         low = np.where(covered & (sig < 0.5 * thr))[0]
         start = int(low[0]) if len(low) else 0
-        order = (np.arange(n) + start) % n
     else:
-        order = np.arange(n)
+        # start at an uncovered bin, so that an arc across theta = +-pi stays one arc
+        start = int(np.where(~covered)[0][0])
+    order = (np.arange(n) + start) % n
     runs, current = [], None
     for k in order:
         if not covered[k]:
