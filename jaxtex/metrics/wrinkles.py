@@ -100,18 +100,22 @@ def _bspline_weights(c):
 
 
 def _baseline_at_nodes(r, delta, w, sigma):
-    """Gaussian ring mean of ``delta`` (weights ``w``) at the nodes' radii, O(n + grid^2)."""
+    """Gaussian ring mean of ``delta`` (n,) or (n, k) (weights ``w`` (n,)) at the nodes'
+    radii ``r`` (n,), same shape as ``delta``; O(n + grid^2)."""
     L, du = RING_GRID_L_M, 1.0 / (RING_GRID - 4)
     # grid coordinate; two points below u = 0, so that every node's 4 weights fall on it
     bw, i0 = _bspline_weights(r / (r + L) / du + 2.0)
     idx = i0[:, None] + jnp.arange(4)[None, :]
+    v = delta.reshape(delta.shape[0], -1)
     grid_w = jnp.zeros(RING_GRID).at[idx].add(bw * w[:, None])
-    grid_wd = jnp.zeros(RING_GRID).at[idx].add(bw * (w * delta)[:, None])
+    grid_wd = jnp.zeros((RING_GRID, v.shape[1])).at[idx].add(
+        (bw * w[:, None])[:, :, None] * v[:, None, :])
     u = (np.arange(RING_GRID) - 2.0) * du
     g = jnp.asarray(np.where(u < 1.0, L * u / np.maximum(1.0 - u, 1e-12), 1e3))
     G = jnp.exp(-0.5 * ((g[:, None] - g[None, :]) / sigma) ** 2)
     num, den = G @ grid_wd, G @ grid_w
-    return jnp.sum(bw * num[idx], axis=1) / jnp.sum(bw * den[idx], axis=1)
+    mean = jnp.einsum("nj,njk->nk", bw, num[idx]) / jnp.sum(bw * den[idx], axis=1)[:, None]
+    return mean.reshape(delta.shape)
 
 
 def fold_measure(x, mold, node_area, sigma: float = 0.01, t=1.0):
@@ -145,10 +149,8 @@ def fold_bending_energy(x, mold, mesh, material, t=1.0, sigma: float = 0.01):
     Q = jnp.stack([jnp.stack([c, -s], -1), jnp.stack([s, c], -1)], -2)  # (t, 2, 2) [e_r e_t]
     P = jnp.einsum("tji,tjk,tkl->til", Q, K, Q)  # polar components
     w = mesh.area
-    comps = (P[:, 0, 0], P[:, 1, 1], P[:, 0, 1])
-    mean = [_baseline_at_nodes(R0, v, w, sigma) for v in comps]
-    dP = jnp.stack([jnp.stack([comps[0] - mean[0], comps[2] - mean[2]], -1),
-                    jnp.stack([comps[2] - mean[2], comps[1] - mean[1]], -1)], -2)
+    # the three components' ring means in one pass
+    dP = P - _baseline_at_nodes(R0, P.reshape(-1, 4), w, sigma).reshape(P.shape)
     Rm = rotation(material.cut_angle_rad)
     dK = jnp.einsum("ij,tjk,tkl,tml,mn->tin", Rm.T, Q, dP, Q, Rm)  # material axes
     k = jnp.stack([dK[:, 0, 0], dK[:, 1, 1], 2.0 * dK[:, 0, 1]], -1)
