@@ -124,7 +124,7 @@ def test_fold_bending_energy_of_azimuthal_folds_on_a_plate():
     assert e == pytest.approx(expected, rel=0.05)
     turned = float(fold_bending_energy(_folded_plate_sheet(n, h, phase=0.2)[2], tool, mesh,
                                        mat))
-    assert turned == pytest.approx(e, rel=0.02)
+    assert turned == pytest.approx(e, rel=0.01)  # measured 0.18 %
     lifted = float(fold_bending_energy(_folded_plate_sheet(n, 0.0)[2], tool, mesh, mat))
     assert abs(lifted) < 1e-9 * e
 

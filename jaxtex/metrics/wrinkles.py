@@ -309,13 +309,10 @@ def fold_list(x, mold, *, t: float = 1.0, threshold_m: float = 1e-3,
         for run in _runs(sig, covered, threshold_m, wrap):
             on = sel.copy()
             on[sel] = np.isin(bins, run)
-            # a run can consist of gap-filled bins only (no node of the ring in it):
-            # then its crest is the centre of its highest bin
-            top = run[int(np.argmax(sig[run]))]
-            az = (_crest_azimuth(theta[on], amp[on], 0.5 * threshold_m)
-                  if np.any(amp[on] > 0.5 * threshold_m)
-                  else (top + 0.5) / n_bins * 2 * np.pi - np.pi)
-            out.append({"azimuth": az, "amplitude_m": float(sig[run].max()),
+            # every run holds a bin with nodes above threshold (a gap-filled bin copies
+            # a neighbour of the same arc, which the scan keeps in the same run)
+            out.append({"azimuth": _crest_azimuth(theta[on], amp[on], 0.5 * threshold_m),
+                        "amplitude_m": float(amp[on].max()),
                         "width_m": float(len(run) * 2 * np.pi / n_bins * rk)})
         return out
 

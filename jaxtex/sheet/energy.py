@@ -10,7 +10,7 @@ import equinox as eqx
 import jax
 import jax.numpy as jnp
 
-from jaxtex._types import Array, Float, Points3, Scalar
+from jaxtex._types import Points3, Scalar
 from jaxtex.sheet.bending import bending_element_energy, bending_element_matrix
 from jaxtex.sheet.material import SheetMaterial
 from jaxtex.sheet.membrane import membrane_element_energy, membrane_psd_hessian, rotation
@@ -114,18 +114,14 @@ def membrane_energy(x: Points3, mesh: SheetMesh, material: SheetMaterial) -> Sca
     return jnp.sum(W)
 
 
-def bending_element_energies(x: Points3, mesh: SheetMesh,
-                             material: SheetMaterial) -> Float[Array, " t"]:
-    """Bending energy (J) of each triangle's patch, shape (t,); see jaxtex.sheet.bending."""
-    R = rotation(material.cut_angle_rad)
-    return jax.vmap(bending_element_energy, in_axes=(0, 0, 0, 0, None))(
-        x[mesh.bend_conn], mesh.bend_G, mesh.area, material.D, R)
-
-
 @eqx.filter_jit
 def bending_energy(x: Points3, mesh: SheetMesh, material: SheetMaterial) -> Scalar:
     """Anisotropic quadratic (Morley / CR patch) bending energy (J); see jaxtex.sheet.bending."""
-    return jnp.sum(bending_element_energies(x, mesh, material))
+    R = rotation(material.cut_angle_rad)
+    xl = x[mesh.bend_conn]
+    W = jax.vmap(bending_element_energy, in_axes=(0, 0, 0, 0, None))(
+        xl, mesh.bend_G, mesh.area, material.D, R)
+    return jnp.sum(W)
 
 
 @eqx.filter_jit
