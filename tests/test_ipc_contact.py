@@ -411,3 +411,49 @@ def test_the_step_bound_repeats_bit_for_bit_on_all_threads():
     bounds = {c.step_bound(X, Y) for _ in range(10)}
     assert len(bounds) == 1 and 0 < bounds.pop() < 1
     assert ic.ipctk.get_num_threads() == 1
+
+
+def test_kept_candidates_find_the_same_pairs_as_a_broad_phase_per_state():
+    # two stacked sheets, the upper one pressed down along a straight path: every state
+    # on the path built from the kept candidates (one broad phase) has the pairs, energy
+    # and gradient of its own broad phase, and the CCD bound on the candidates equals
+    # the full CCD's; a state farther than the margin gets a broad phase of its own
+    t, dhat = 1e-3, 5e-4
+    m = square_mesh(0.2, 0.01)
+    X2, tris = np.asarray(m.X), np.asarray(m.tris)
+    n = len(X2)
+    rng = np.random.default_rng(10)
+    X = np.vstack([np.c_[X2, np.zeros(n)],
+                   np.c_[X2 + [3e-3, 2e-3], t + 3 * dhat + 1e-4 * rng.random(n)]])
+    Y = X.copy()
+    Y[n:, 2] -= 3.5 * dhat * (0.5 + 0.5 * rng.random(n))
+    kw = dict(thickness=t, dhat=dhat, kappa=1.0)
+    tri2 = np.vstack([tris, tris + n])
+    swept, fresh = IPCSelfContact(X, tri2, **kw), IPCSelfContact(X, tri2, **kw)
+    swept.sweep(X, Y)
+    bound = fresh.step_bound(X, Y)
+    assert 0 < bound < 1 and swept.step_bound(X, Y) == bound
+    active = []
+    for s in bound * np.array([0.2, 0.5, 0.8, 0.95]):
+        Z = X + s * (Y - X)
+        active.append(fresh.n_active(Z))
+        assert swept.n_active(Z) == active[-1]
+        assert swept.energy(Z) == pytest.approx(fresh.energy(Z), rel=1e-12, abs=0)
+        np.testing.assert_allclose(swept.gradient(Z), fresh.gradient(Z), rtol=0,
+                                   atol=1e-12 * np.max(np.abs(fresh.gradient(Z))) + 1e-300)
+        assert swept.step_bound(X, Z) == fresh.step_bound(X, Z)
+    assert max(active) > 300
+    W = X + 0.8 * bound * (Y - X)
+    W[n:, :2] += 2 * swept.reuse_margin_m
+    assert swept._candidates_for(swept._x(W)) is None
+    assert swept.n_active(W) == fresh.n_active(W) > 0
+    # a short path: candidates kept for every state within the margin, on the path or not
+    Z0 = X + 0.8 * bound * (Y - X)
+    near = IPCSelfContact(X, tri2, **kw)
+    near.sweep(Z0, Z0 + 0.1 * (Y - X) * near.reuse_margin_m / np.max(np.abs(Y - X)))
+    assert near._sweep[0] == "near"
+    for k in range(4):
+        Z = Z0 + 0.9 * near.reuse_margin_m * (rng.random(Z0.shape) - 0.5) * (k > 0)
+        assert near._candidates_for(near._x(Z)) is not None
+        assert near.n_active(Z) == fresh.n_active(Z) > 0
+        assert near.energy(Z) == pytest.approx(fresh.energy(Z), rel=1e-12, abs=0)

@@ -15,6 +15,7 @@ law: the 3-D shear frame, the bias extension and the drape.
 from __future__ import annotations
 
 import equinox as eqx
+import jax
 import jax.numpy as jnp
 
 from jaxtex.sheet.material import SheetMaterial
@@ -61,29 +62,15 @@ def _shear_law_fn(xl, d, params, load):
 
 
 def _shear_law_hessian(xl, d, params, load):
-    """Exact Hessian (9, 9) of :func:`_shear_law_fn` by the chain rule through gamma:
-    W''(gamma) dgamma dgamma^T + W'(gamma) d2gamma (J/m^2; node-major). Measured on
-    sample A's 10 mm drape (4050 triangles, loaded 2-core CPU): 18 ms against 64 ms for
-    forward-over-reverse of the whole energy, equal to 7e-16 relative."""
-    import jax
-
-    from jaxtex.sheet.energy import material_of
-
-    mat = material_of(params)
-    ang = mat.cut_angle_rad
-    ang = ang[d["eid"]] if jnp.ndim(ang) else ang
-
-    def gamma(y):
-        return shear_angle(y, d["Dm_inv"], ang)
-
-    def w(g):
-        return d["area"] * sl.energy_density(mat.shear_law, g)
-
-    g0 = gamma(xl)
-    dg = jax.grad(gamma)(xl).reshape(9)
-    d2g = jax.hessian(gamma)(xl).reshape(9, 9)
-    w1, w2 = jax.grad(w)(g0), jax.grad(jax.grad(w))(g0)
-    return w2 * jnp.outer(dg, dg) + w1 * d2g
+    """Exact Hessian (9, 9) of :func:`_shear_law_fn` in closed form (J/m^2; node-major):
+    B M B^T in the frame of the yarn tangents (:func:`angle_frame_hessian`), assembled
+    from 3 x 3 blocks without forming the 9 x 6 map (:func:`_node_blocks`). Tested
+    against forward-over-reverse products of the energy; measured on sample A's 10 mm
+    drape (4050 triangles): see ``benchmarks/results/shear_law_projection.json``."""
+    B, a, law, area = _tangent_basis(xl, d, params)
+    vec = _frame_vectors(a)
+    w1, w2 = _law_slopes(law, area, jnp.arcsin(vec[7]))
+    return _node_blocks(*_materialized(B, vec, _exact_coefficients(vec, w1, w2)))
 
 
 def tangent_space_hessian(xl, d, params):
@@ -123,12 +110,8 @@ def _abs_sym2(a, b, d):
     return diag + f * a, f * b, diag + f * d
 
 
-def angle_frame(a6):
-    """(Q (6, 6) orthogonal, r1, r2, c, cg): the frame in which the Hessian of the shear
-    angle gamma(a1, a2) (sin gamma = a1.a2 / (|a1| |a2|), a6 = (a1, a2)) is block diagonal.
-    Columns: (u, 0), (p1, 0), (0, v), (0, p2), (n, 0), (0, n) with u, v the unit tangents,
-    p1 the unit vector in their plane normal to u toward v, p2 likewise, n = u x v /
-    |u x v|; c = sin gamma, cg = cos gamma."""
+def _frame_vectors(a6):
+    """(u, p1, v, p2, n, r1, r2, c, cg) of :func:`angle_frame`."""
     a1, a2 = a6[:3], a6[3:]
     r1, r2 = jnp.linalg.norm(a1), jnp.linalg.norm(a2)
     u, v = a1 / r1, a2 / r2
@@ -136,6 +119,16 @@ def angle_frame(a6):
     cg = jnp.sqrt(1.0 - c * c)
     p1, p2 = (v - c * u) / cg, (u - c * v) / cg
     n = jnp.cross(u, v) / cg
+    return u, p1, v, p2, n, r1, r2, c, cg
+
+
+def angle_frame(a6):
+    """(Q (6, 6) orthogonal, r1, r2, c, cg): the frame in which the Hessian of the shear
+    angle gamma(a1, a2) (sin gamma = a1.a2 / (|a1| |a2|), a6 = (a1, a2)) is block diagonal.
+    Columns: (u, 0), (p1, 0), (0, v), (0, p2), (n, 0), (0, n) with u, v the unit tangents,
+    p1 the unit vector in their plane normal to u toward v, p2 likewise, n = u x v /
+    |u x v|; c = sin gamma, cg = cos gamma."""
+    u, p1, v, p2, n, r1, r2, c, cg = _frame_vectors(a6)
     z = jnp.zeros(3)
     cols = [jnp.concatenate(q) for q in ((u, z), (p1, z), (z, v), (z, p2), (n, z), (z, n))]
     return jnp.stack(cols, axis=1), r1, r2, c, cg
@@ -169,25 +162,94 @@ def angle_frame_abs_hessian(a6, w1, w2, frame=None):
     [[0, -w1], [-w1, 2 w2]] and [[0, -w1], [-w1, 0]], each replaced by its absolute value:
     D |Mt| D, exactly the absolute value of the block when r1 = r2 (yarn stretches are
     1e-3 or less in a drape) and positive semi-definite always. ``frame``: the
-    :func:`angle_frame` of ``a6`` when the caller has it."""
-    Q, r1, r2, c, cg = angle_frame(a6) if frame is None else frame
+    :func:`_frame_vectors` of ``a6`` when the caller has them."""
+    vec = _frame_vectors(a6) if frame is None else frame
+    A4 = _frame_blocks(vec, _abs_coefficients(vec, w1, w2))
+    return A4.transpose(0, 2, 1, 3).reshape(6, 6)
+
+
+def _exact_coefficients(vec, w1, w2):
+    """The nonzero entries of M (:func:`angle_frame_hessian`) as a dict {(k, l): value},
+    k <= l, frame columns 0..5 = u, p1, v, p2, n1, n2."""
+    r1, r2, c, cg = vec[5:]
+    tg = c / cg
+    return {(0, 1): -w1 / r1**2, (1, 1): w2 / r1**2, (1, 3): w2 / (r1 * r2),
+            (2, 3): -w1 / r2**2, (3, 3): w2 / r2**2, (4, 4): -w1 * tg / r1**2,
+            (4, 5): w1 / (r1 * r2 * cg), (5, 5): -w1 * tg / r2**2}
+
+
+def _abs_coefficients(vec, w1, w2):
+    """The entries of |M| (:func:`angle_frame_abs_hessian`) as in
+    :func:`_exact_coefficients`."""
+    r1, r2, c, cg = vec[5:]
     tg = c / cg
     sa, sb, sd = _abs_sym2(0.0 * w1, -w1, 2.0 * w2)   # sum pair: radial, normal
     da = jnp.abs(w1)                                 # difference pair: |w1| I
-    # back from (sum, difference) to (tangent 1, tangent 2), then scaled by D
-    blk = 0.5 * jnp.array([[sa + da, sb, sa - da, sb], [sb, sd + da, sb, sd - da],
-                           [sa - da, sb, sa + da, sb], [sb, sd - da, sb, sd + da]])
-    dd = jnp.array([1.0 / r1, 1.0 / r1, 1.0 / r2, 1.0 / r2])
-    inp = blk * dd[:, None] * dd[None, :]
+    # back from (sum, difference) to (tangent 1, tangent 2), scaled by D
+    s11, s12, s22 = 0.5 / r1**2, 0.5 / (r1 * r2), 0.5 / r2**2
     oa, ob, od = _abs_sym2(-w1 * tg / r1**2, w1 / (r1 * r2 * cg), -w1 * tg / r2**2)
-    M = (jnp.zeros((6, 6)).at[:4, :4].set(inp)
-         .at[4, 4].set(oa).at[4, 5].set(ob).at[5, 4].set(ob).at[5, 5].set(od))
-    return _mm(_mm(Q, M), Q.T)
+    return {(0, 0): s11 * (sa + da), (0, 1): s11 * sb, (1, 1): s11 * (sd + da),
+            (0, 2): s12 * (sa - da), (0, 3): s12 * sb, (1, 2): s12 * sb,
+            (1, 3): s12 * (sd - da), (2, 2): s22 * (sa + da), (2, 3): s22 * sb,
+            (3, 3): s22 * (sd + da), (4, 4): oa, (4, 5): ob, (5, 5): od}
 
 
-def _tangent_map(xl, d, params):
-    """(K (9, 6), a (6,), law, area): the linear map of the nodes to the tangents,
-    a = B^T x, K = B kron I3 (:func:`tangent_space_hessian`)."""
+#: which tangent (0: warp a1, 1: weft a2) each frame column belongs to
+_COLUMN_SIDE = (0, 0, 1, 1, 0, 1)
+
+
+def _frame_blocks(vec, coef):
+    """Q M Q^T (symmetric M given by ``coef`` {(k, l): value}, k <= l) as 3 x 3 blocks
+    (2, 2, 3, 3) over (warp, weft) tangents: a sum of outer products of the frame
+    vectors, elementwise only (no small matmuls: their sums are thread-dependent on
+    XLA's CPU backend, and they are slow when vmapped)."""
+    u, p1, v, p2, n = vec[:5]
+    cols = (u, p1, v, p2, n, n)
+    blk = [[jnp.zeros((3, 3)) for _ in range(2)] for _ in range(2)]
+    for (k, m), val in coef.items():
+        sk, sm = _COLUMN_SIDE[k], _COLUMN_SIDE[m]
+        o = val * (cols[k][:, None] * cols[m][None, :])
+        blk[sk][sm] = blk[sk][sm] + o
+        if k != m:
+            blk[sm][sk] = blk[sm][sk] + o.T
+    return jnp.stack([jnp.stack(row) for row in blk])
+
+
+def _materialized(B, vec, coef):
+    """(B, Q M Q^T in blocks) with B, the frame vectors and M's entries first packed into
+    one array behind an optimisation barrier. Without it XLA's CPU fusion recomputes the
+    entries (square roots, divisions) inside every one of the 81 outputs: 30 ms against
+    3.7 ms per assembly of A's 10 mm drape (4050 triangles)."""
+    keys = list(coef)
+    packed = jax.lax.optimization_barrier(jnp.concatenate(
+        [B.reshape(-1), jnp.concatenate(vec[:5]), jnp.stack([coef[k] for k in keys])]))
+    frame = tuple(packed[6 + 3 * i:9 + 3 * i] for i in range(5))
+    return packed[:6].reshape(3, 2), _frame_blocks(frame, dict(zip(keys, packed[21:],
+                                                                   strict=True)))
+
+
+def _node_blocks(B, A4):
+    """K A K^T (9, 9), node-major, for K = B kron I3 (B (3, 2)) and A in blocks (2, 2,
+    3, 3): block (i, j) = sum_kl B_ik B_jl A_kl."""
+    H = jnp.sum(B[:, None, :, None, None, None] * B[None, :, None, :, None, None]
+                * A4[None, None], axis=(2, 3))
+    return H.transpose(0, 2, 1, 3).reshape(9, 9)
+
+
+def _law_slopes(law, area, g):
+    """(area W'(g), area W''(g)) (J)."""
+    import jax
+
+    def w(t):
+        return area * sl.energy_density(law, t)
+
+    w1 = jax.grad(w)
+    return w1(g), jax.grad(w1)(g)
+
+
+def _tangent_basis(xl, d, params):
+    """(B (3, 2), a (6,), law, area): the tangents a = B^T x of one triangle
+    (:func:`tangent_space_hessian`)."""
     from jaxtex.sheet.energy import material_of
     from jaxtex.sheet.membrane import rotation
 
@@ -196,25 +258,25 @@ def _tangent_map(xl, d, params):
     ang = ang[d["eid"]] if jnp.ndim(ang) else ang
     E = jnp.array([[-1.0, -1.0], [1.0, 0.0], [0.0, 1.0]])
     B = _mm(_mm(E, d["Dm_inv"]), rotation(ang))
-    return jnp.kron(B, jnp.eye(3)), _mm(B.T, xl).reshape(6), mat.shear_law, d["area"]
+    return B, _mm(B.T, xl).reshape(6), mat.shear_law, d["area"]
+
+
+def _tangent_map(xl, d, params):
+    """(K (9, 6), a (6,), law, area): the linear map of the nodes to the tangents,
+    a = B^T x, K = B kron I3 (:func:`tangent_space_hessian`)."""
+    B, a, law, area = _tangent_basis(xl, d, params)
+    return jnp.kron(B, jnp.eye(3)), a, law, area
 
 
 def _shear_law_psd_hessian(xl, d, params, load):
     """A positive semi-definite element Hessian (9, 9) for the projected Newton step,
     in closed form: K A K^T with A = :func:`angle_frame_abs_hessian` of the tangents
-    (no eigen-decomposition; measured on sample A's 10 mm drape, 4050 triangles, quiet
-    2-core CPU: see ``benchmarks/results/shear_law_projection.json``)."""
-    import jax
-
-    K, a, law, area = _tangent_map(xl, d, params)
-    frame = angle_frame(a)
-    g = jnp.arcsin(frame[3])
-
-    def w(t):
-        return area * sl.energy_density(law, t)
-
-    w1, w2 = jax.grad(w)(g), jax.grad(jax.grad(w))(g)
-    return _mm(_mm(K, angle_frame_abs_hessian(a, w1, w2, frame)), K.T)
+    (no eigen-decomposition, no small matmuls; measured on sample A's 10 mm drape, 4050
+    triangles: see ``benchmarks/results/shear_law_projection.json``)."""
+    B, a, law, area = _tangent_basis(xl, d, params)
+    vec = _frame_vectors(a)
+    w1, w2 = _law_slopes(law, area, jnp.arcsin(vec[7]))
+    return _node_blocks(*_materialized(B, vec, _abs_coefficients(vec, w1, w2)))
 
 
 def shear_law_term(mesh):

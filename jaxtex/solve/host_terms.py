@@ -7,7 +7,13 @@ A host term is any object with
 * ``hessian(x, project: bool) -> (3n x 3n) scipy sparse`` (N/m, node-major DOFs as
   ``x.reshape(-1)``; positive semi-definite when ``project``, exact otherwise),
 * ``step_bound(x, x_trial) -> float`` in [0, 1]: the fraction of the straight path
-  x -> x_trial that stays admissible (1 = all of it).
+  x -> x_trial that stays admissible (1 = all of it);
+
+and optionally
+
+* ``sweep(x0, x1)``: a hint that the next evaluations lie on the straight path
+  x0 -> x1 (a line search), so that the term can find its contact candidates for the
+  whole path at once.
 
 Its Hessian pattern changes from state to state (contact pairs come and go), while the
 element Hessian's pattern is fixed and its symbolic factorisation cached
@@ -124,6 +130,15 @@ def host_gradient(host_terms, x) -> np.ndarray:
 def host_step_bound(host_terms, x, x_trial) -> float:
     """The smallest step bound of the host terms on x -> x_trial (1.0 with none)."""
     return min((float(h.step_bound(x, x_trial)) for h in host_terms), default=1.0)
+
+
+def host_sweep(host_terms, x0, x1) -> None:
+    """Tell the host terms that have a ``sweep`` method that the next trials lie on
+    x0 -> x1."""
+    for h in host_terms:
+        sweep = getattr(h, "sweep", None)
+        if sweep is not None:
+            sweep(x0, x1)
 
 
 def hessian_with_host(problem, x, params, load=None, *, fixed_mask=None, c=None,

@@ -26,7 +26,13 @@ import numpy as np
 
 from jaxtex.errors import JaxtexError
 from jaxtex.kernel_cache import kernel
-from jaxtex.solve.host_terms import host_energy, host_gradient, host_step_bound, union_for
+from jaxtex.solve.host_terms import (
+    host_energy,
+    host_gradient,
+    host_step_bound,
+    host_sweep,
+    union_for,
+)
 from jaxtex.solve.problem import Problem, callable_problem
 from jaxtex.solve.sparse import assemble_pair_blocks, pattern_for
 
@@ -291,6 +297,13 @@ def minimize(energy_fn: Problem | Callable, x0, params, *, fixed_mask=None,
         if host:
             xf = x.copy()
             xf.reshape(-1)[free] += dx
+            # the trials of this search lie on x -> x + far dx, up to two doublings (a
+            # longer sweep finds more candidates than the rare third doubling saves)
+            far = min(4.0, opts.max_step / float(np.max(np.abs(dx)))) \
+                if opts.extrapolate else 1.0
+            xfar = x.copy()
+            xfar.reshape(-1)[free] += far * dx
+            host_sweep(host, x, xfar)
             bound = host_step_bound(host, x, xf)
             alpha = 1.0 if bound >= 1.0 else 0.8 * bound
             if not alpha > 0:
