@@ -77,34 +77,3 @@ def test_uniaxial_off_axis_stiffness(cut_deg):
     # the free lateral edges really are free: the mid-section contracted (Poisson effect)
     mid = np.isclose(X[:, 0], 0.0)
     assert np.ptp(res.x[mid, 1]) < W * (1 - 1e-5)
-
-
-@pytest.mark.parametrize("stretch", [1.01, 0.97])
-def test_closed_form_membrane_hessians_against_autodiff(stretch):
-    # the exact closed form equals jax.hessian of the energy in tension and in
-    # compression; the projected one equals it in tension, is PSD in compression, and
-    # differs there only by the dropped compressive geometric stiffness
-    import jax
-
-    from jaxtex.sheet.membrane import (
-        membrane_element_energy,
-        membrane_hessian,
-        membrane_psd_hessian,
-        rotation,
-    )
-
-    rng = np.random.default_rng(3)
-    Dm = np.array([[0.01, 0.004], [0.0, 0.009]])
-    X = np.array([[0.0, 0.0, 0.0], [Dm[0, 0], Dm[1, 0], 0.0], [Dm[0, 1], Dm[1, 1], 0.0]])
-    x = jnp.asarray(stretch * X + 1e-5 * rng.standard_normal(X.shape))
-    A = jnp.array([[8559.0, 14.2, 0.0], [14.2, 7000.0, 0.0], [0.0, 0.0, 311.2]])
-    args = (jnp.asarray(np.linalg.inv(Dm)), 5e-5, A, rotation(0.3))
-    ref = np.asarray(jax.hessian(lambda y: membrane_element_energy(y, *args))(x)).reshape(9, 9)
-    got = np.asarray(membrane_hessian(x, *args))
-    np.testing.assert_allclose(got, ref, rtol=0, atol=1e-10 * np.abs(ref).max())
-    psd = np.asarray(membrane_psd_hessian(x, *args))
-    assert np.linalg.eigvalsh(psd).min() >= -1e-10 * np.abs(psd).max()
-    if stretch > 1:
-        np.testing.assert_allclose(psd, ref, rtol=0, atol=1e-10 * np.abs(ref).max())
-    else:
-        assert np.linalg.eigvalsh(ref).min() < 0 and np.abs(psd - ref).max() > 0

@@ -13,12 +13,7 @@ import jax.numpy as jnp
 from jaxtex._types import Points3, Scalar
 from jaxtex.sheet.bending import bending_element_energy, bending_element_matrix
 from jaxtex.sheet.material import SheetMaterial
-from jaxtex.sheet.membrane import (
-    membrane_element_energy,
-    membrane_hessian,
-    membrane_psd_hessian,
-    rotation,
-)
+from jaxtex.sheet.membrane import membrane_element_energy, membrane_psd_hessian, rotation
 from jaxtex.sheet.mesh import SheetMesh
 from jaxtex.solve.problem import ElementTerm, Problem
 
@@ -69,13 +64,6 @@ def _membrane_psd(xl, d, params, load):
     return membrane_psd_hessian(xl, d["Dm_inv"], d["area"], mat.A[d["eid"]], R)
 
 
-def _membrane_exact(xl, d, params, load):
-    """Exact membrane Hessian (9,9) in closed form; gravity is linear in x."""
-    mat = material_of(params)
-    R = rotation(element_angle(mat, d["eid"]))
-    return membrane_hessian(xl, d["Dm_inv"], d["area"], mat.A[d["eid"]], R)
-
-
 def _bending_hessian(xl, d, params, load):
     """Exact (constant, PSD) bending Hessian (18,18) = K kron I3."""
     mat = material_of(params)
@@ -97,15 +85,14 @@ def membrane_term(mesh: SheetMesh, g: float = 0.0) -> ElementTerm:
     d = membrane_data(mesh)
     d["g"] = jnp.full(mesh.n_tris, float(g))
     return ElementTerm(conn=mesh.tris, fn=_membrane_fn, data=d, name="membrane",
-                       psd_hessian=_membrane_psd, hessian_fn=_membrane_exact)
+                       psd_hessian=_membrane_psd)
 
 
 def bending_term(mesh: SheetMesh) -> ElementTerm:
     """Quadratic bending element term, 6-node stencil per triangle."""
     d = dict(eid=jnp.arange(mesh.n_tris), G=mesh.bend_G, area=mesh.area)
     return ElementTerm(conn=mesh.bend_conn, fn=_bending_fn, data=d, name="bending",
-                       psd_hessian=_bending_hessian, hessian_fn=_bending_hessian,
-                       constant_hessian=True)
+                       psd_hessian=_bending_hessian, constant_hessian=True)
 
 
 def sheet_problem(mesh: SheetMesh, *, g: float = 0.0, bending: bool = True) -> Problem:

@@ -61,16 +61,6 @@ def membrane_psd_hessian(xl, Dm_inv, area, A, R):
     element in tension and drops only the destabilising (compressive) geometric
     stiffness, which is what buckles. Node-major ordering, like ``xl.reshape(9)``.
     """
-    return _membrane_hessian(xl, Dm_inv, area, A, R, positive_part_2x2)
-
-
-def membrane_hessian(xl, Dm_inv, area, A, R):
-    """Exact Hessian (9,9) of :func:`membrane_element_energy` (J/m^2), in the closed form
-    of :func:`membrane_psd_hessian` with the whole stress."""
-    return _membrane_hessian(xl, Dm_inv, area, A, R, lambda S: S)
-
-
-def _membrane_hessian(xl, Dm_inv, area, A, R, stress_part):
     def strain(y):
         return to_voigt(R.T @ green_strain(y, Dm_inv) @ R)
 
@@ -78,5 +68,5 @@ def _membrane_hessian(xl, Dm_inv, area, A, R, stress_part):
     s = A @ strain(xl)
     S = R @ jnp.array([[s[0], s[2]], [s[2], s[1]]]) @ R.T
     b = jnp.concatenate([-jnp.sum(Dm_inv, axis=0, keepdims=True), Dm_inv], axis=0)
-    geo = b @ stress_part(S) @ b.T
+    geo = b @ positive_part_2x2(S) @ b.T
     return area * (J.T @ A @ J + jnp.kron(geo, jnp.eye(3)))

@@ -71,7 +71,9 @@ class UnionPattern:
     def restrict(self, H) -> sp.csc_matrix:
         """Host Hessian (3n x 3n) restricted to the free DOFs, CSC, duplicates summed."""
         f = self.free_dofs
-        Hf = sp.csc_matrix(sp.csc_matrix(H)[f][:, f])
+        H = sp.csc_matrix(H)
+        # no DOF held (the punch-and-die drape): no slicing copy
+        Hf = H.copy() if f.size == H.shape[0] else sp.csc_matrix(H[f][:, f])
         Hf.sum_duplicates()
         return Hf
 
