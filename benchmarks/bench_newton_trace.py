@@ -21,6 +21,17 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 OUT = os.path.join(HERE, "results", "newton_trace.json")
 
 
+def split_solves(rec: list[dict]) -> list[list[dict]]:
+    """Per-iteration records (``it`` counts from 1 in every Newton solve) split by solve."""
+    solves, cur = [], []
+    for r in rec:
+        if r["it"] == 1 and cur:
+            solves.append(cur)
+            cur = []
+        cur.append(r)
+    return solves + [cur]
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--tag", required=True)
@@ -45,13 +56,7 @@ def main() -> None:
 
     load0 = os.getloadavg()
     res = solve_drape(scene, DrapeOptions(progress=False, newton_callback=cb))
-    solves, cur = [], []
-    for r in rec:
-        if r["it"] == 1 and cur:
-            solves.append(cur)
-            cur = []
-        cur.append(r)
-    solves.append(cur)
+    solves = split_solves(rec)
     dts = np.array([r["dt"] for r in rec])
     entry = dict(
         tag=a.tag, note=a.note, argv=argv, status=res.status, loadavg_start=load0,

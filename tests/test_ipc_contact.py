@@ -372,6 +372,16 @@ def test_folded_strip_pressed_stays_uncrossed():
 
 
 
+def _two_flat_sheets(upper_z):
+    """Two 0.2 m sheets (10 mm elements), the upper one shifted by (3, 2) mm at heights
+    ``upper_z(n)`` (n,): (positions (2n, 3), triangles, n)."""
+    m = square_mesh(0.2, 0.01)
+    X2, tris = np.asarray(m.X), np.asarray(m.tris)
+    n = len(X2)
+    X = np.vstack([np.c_[X2, np.zeros(n)], np.c_[X2 + [3e-3, 2e-3], upper_z(n)]])
+    return X, np.vstack([tris, tris + n]), n
+
+
 def test_barrier_evaluations_repeat_bit_for_bit():
     # two stacked 0.2 m sheets inside each other's activation band (hundreds of active
     # pairs): energy, gradient and Hessian are the same to the last bit on every call,
@@ -379,13 +389,9 @@ def test_barrier_evaluations_repeat_bit_for_bit():
     import hashlib
 
     t, dhat = 1e-3, 5e-4
-    m = square_mesh(0.2, 0.01)
-    X2, tris = np.asarray(m.X), np.asarray(m.tris)
-    n = len(X2)
     rng = np.random.default_rng(8)
-    upper = np.c_[X2 + [3e-3, 2e-3], t + dhat * (0.2 + 0.6 * rng.random(n))]
-    X = np.vstack([np.c_[X2, np.zeros(n)], upper])
-    c = IPCSelfContact(X, np.vstack([tris, tris + n]), thickness=t, dhat=dhat, kappa=1.0)
+    X, tri2, n = _two_flat_sheets(lambda n: t + dhat * (0.2 + 0.6 * rng.random(n)))
+    c = IPCSelfContact(X, tri2, thickness=t, dhat=dhat, kappa=1.0)
     assert c.n_active(X) > 300
     seen = set()
     for _ in range(10):
@@ -401,11 +407,8 @@ def test_the_step_bound_repeats_bit_for_bit_on_all_threads():
     import jaxtex.sheet.ipc_contact as ic
 
     t, dhat = 1e-3, 5e-4
-    m = square_mesh(0.2, 0.01)
-    X2, tris = np.asarray(m.X), np.asarray(m.tris)
-    n = len(X2)
-    X = np.vstack([np.c_[X2, np.zeros(n)], np.c_[X2 + [3e-3, 2e-3], np.full(n, 2 * t)]])
-    c = IPCSelfContact(X, np.vstack([tris, tris + n]), thickness=t, dhat=dhat, kappa=1.0)
+    X, tri2, n = _two_flat_sheets(lambda n: np.full(n, 2 * t))
+    c = IPCSelfContact(X, tri2, thickness=t, dhat=dhat, kappa=1.0)
     Y = X.copy()
     Y[n:, 2] -= 3 * t * np.random.default_rng(9).random(n)
     bounds = {c.step_bound(X, Y) for _ in range(10)}
@@ -419,16 +422,11 @@ def test_kept_candidates_find_the_same_pairs_as_a_broad_phase_per_state():
     # and gradient of its own broad phase, and the CCD bound on the candidates equals
     # the full CCD's; a state farther than the margin gets a broad phase of its own
     t, dhat = 1e-3, 5e-4
-    m = square_mesh(0.2, 0.01)
-    X2, tris = np.asarray(m.X), np.asarray(m.tris)
-    n = len(X2)
     rng = np.random.default_rng(10)
-    X = np.vstack([np.c_[X2, np.zeros(n)],
-                   np.c_[X2 + [3e-3, 2e-3], t + 3 * dhat + 1e-4 * rng.random(n)]])
+    X, tri2, n = _two_flat_sheets(lambda n: t + 3 * dhat + 1e-4 * rng.random(n))
     Y = X.copy()
     Y[n:, 2] -= 3.5 * dhat * (0.5 + 0.5 * rng.random(n))
     kw = dict(thickness=t, dhat=dhat, kappa=1.0)
-    tri2 = np.vstack([tris, tris + n])
     swept, fresh = IPCSelfContact(X, tri2, **kw), IPCSelfContact(X, tri2, **kw)
     swept.sweep(X, Y)
     bound = fresh.step_bound(X, Y)

@@ -23,10 +23,13 @@ scaled to a node's weight instead (0.18 N/m for sample A at 10 mm) the barrier w
 soft that the punch squeezed pairs to 3e-12 m above t and the CCD crawled.
 
 Everything is host-side (numpy / scipy): distances, barrier derivatives, the broad phase
-(candidates found at every call, excluding only primitives that share a vertex) and the
-continuous collision detection (additive CCD with the thickness as minimum separation)
-come from ipctk, the IPC Toolkit's Python bindings (MIT licence). The term
-plugs into :func:`jaxtex.solve.newton.minimize` as a ``host_terms`` entry.
+(excluding only primitives that share a vertex) and the continuous collision detection
+(additive CCD with the thickness as minimum separation) come from ipctk, the IPC
+Toolkit's Python bindings (MIT licence). Every state's collision set holds all its pairs
+within the band: from a broad phase of its own, or from candidates that provably cover
+it (:meth:`IPCSelfContact.sweep`: a line search's path, or every state within t + dhat
+of a reference state). The term plugs into :func:`jaxtex.solve.newton.minimize` as a
+``host_terms`` entry.
 """
 
 from __future__ import annotations
@@ -186,7 +189,7 @@ class IPCSelfContact:
         """The kept candidates when they cover state y, else None."""
         return self._sweep[3] if self._covers(y) else None
 
-    # -- the collision set at x (candidates from ipctk's broad phase at every new x)
+    # -- the collision set at x (from the kept candidates when they cover x, else a broad phase)
 
     def _x(self, x) -> np.ndarray:
         x = np.asarray(x, dtype=np.float64)
