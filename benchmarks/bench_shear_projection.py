@@ -1,8 +1,9 @@
 """Cost of the shear law's projected element Hessian on sample A's 10 mm experiment
 drape (4050 triangles, one state of an experiment drape): the 9 x 9 eigen-projection of
-the node-space Hessian (the previous path), the 6 x 6 eigen-projection in the tangent
-space, and the closed form of :func:`jaxtex.sheet.shear_law.angle_frame_abs_hessian`
-(the solver's path), with the exact Hessian for scale. One process, each kernel compiled
+the node-space Hessian (the path before the closed form), the 6 x 6 eigen-projection in
+the tangent space, and the closed form of
+:func:`jaxtex.sheet.shear_law.angle_frame_abs_hessian` assembled from 3 x 3 blocks (the
+solver's path), with the exact Hessian (also closed-form blocks) for scale. One process, each kernel compiled
 first, median of 20 calls; how far each projection is from the 9 x 9 one.
 
     python benchmarks/bench_shear_projection.py [--state benchmarks/runs/.../states.npz]
@@ -63,13 +64,13 @@ def main() -> None:
         return K @ ((V * jnp.abs(ev)) @ V.T) @ K.T
 
     kernels = {
-        "exact (chain rule, no projection)": jax.jit(lambda y: jax.vmap(
+        "exact (closed-form blocks, no projection)": jax.jit(lambda y: jax.vmap(
             _shear_law_hessian, **vm)(y, term.data, p, None)),
         "eigh 9x9 of the node-space Hessian": jax.jit(lambda y: _project_psd(jax.vmap(
             _shear_law_hessian, **vm)(y, term.data, p, None).reshape(-1, 9, 9))),
         "eigh 6x6 in the tangent space": jax.jit(lambda y: jax.vmap(tangent6, **vm)(
             y, term.data, p, None)),
-        "closed form (angle frame)": jax.jit(lambda y: jax.vmap(
+        "projected, closed-form blocks (the solver)": jax.jit(lambda y: jax.vmap(
             _shear_law_psd_hessian, **vm)(y, term.data, p, None)),
     }
     rows, out = [], {}
