@@ -3,8 +3,8 @@ drape (4050 triangles, one state of an experiment drape): the 9 x 9 eigen-projec
 the node-space Hessian (the path before the closed form), the 6 x 6 eigen-projection in
 the tangent space, and the closed form of
 :func:`jaxtex.sheet.shear_law.angle_frame_abs_hessian` assembled from 3 x 3 blocks (the
-solver's path), with the exact Hessian (also closed-form blocks) for scale. One process, each kernel compiled
-first, median of 20 calls; how far each projection is from the 9 x 9 one.
+solver's path), with the exact Hessian (also closed-form blocks) for scale. One process,
+each kernel compiled first, median of 20 calls; how far each projection is from the 9 x 9 one.
 
     python benchmarks/bench_shear_projection.py [--state benchmarks/runs/.../states.npz]
 
