@@ -65,13 +65,16 @@ def run_variant(sample: str, element: str, variant: str, extra=()) -> dict:
     scene = couplings_scaled(drape_scene(d["fabric"], d["process"], d["mold"],
                                          **d["scene_kw"]), VARIANTS[variant])
     A, D = np.asarray(scene.material.A[0]), np.asarray(scene.material.D[0])
+    # with the unit cell's shear law the membrane's a1212 is 0: the law carries the shear
+    law = scene.material.shear_law
+    a66 = float(A[2, 2]) if law is None else float(np.ravel(np.asarray(law.a1212))[0])
     t0 = time.perf_counter()
     res = solve_drape(scene, DrapeOptions(progress=False))
     x, X0 = np.asarray(res.states[-1]), np.asarray(res.x0)
     w = wrinkle_metrics(x, res.mold, t=float(res.stroke_m[-1] / res.mold.stroke),
                         element_m=res.settings["h_m"])
     return {"sample": sample, "variant": variant, "coupling_factor": VARIANTS[variant],
-            "A16_over_A66": float(A[0, 2] / A[2, 2]), "D16_over_D11": float(D[0, 2] / D[0, 0]),
+            "A16_over_A66": float(A[0, 2] / a66), "D16_over_D11": float(D[0, 2] / D[0, 0]),
             "status": res.status, "seconds": time.perf_counter() - t0,
             "rotation_about_axis_deg": median_azimuth_change_deg(X0, x),
             "plan_rotation_least_squares_deg": plan_rotation_deg(X0, x),
