@@ -451,7 +451,10 @@ def test_kept_candidates_find_the_same_pairs_as_a_broad_phase_per_state():
     near.sweep(Z0, Z0 + 0.1 * (Y - X) * near.reuse_margin_m / np.max(np.abs(Y - X)))
     assert near._sweep[0] == "near"
     for k in range(4):
-        Z = Z0 + 0.9 * near.reuse_margin_m * (rng.random(Z0.shape) - 0.5) * (k > 0)
+        # in-plane moves only: the stacked sheets keep their gaps, so the energy is finite
+        Z = Z0.copy()
+        Z[:, :2] += 0.9 * near.reuse_margin_m * (rng.random((len(Z0), 2)) - 0.5) * (k > 0)
         assert near._candidates_for(near._x(Z)) is not None
         assert near.n_active(Z) == fresh.n_active(Z) > 0
+        assert np.isfinite(fresh.energy(Z)) and fresh.energy(Z) > 0
         assert near.energy(Z) == pytest.approx(fresh.energy(Z), rel=1e-12, abs=0)

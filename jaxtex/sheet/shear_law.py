@@ -67,10 +67,7 @@ def _shear_law_hessian(xl, d, params, load):
     from 3 x 3 blocks without forming the 9 x 6 map (:func:`_node_blocks`). Tested
     against forward-over-reverse products of the energy; measured on sample A's 10 mm
     drape (4050 triangles): see ``benchmarks/results/shear_law_projection.json``."""
-    B, a, law, area = _tangent_basis(xl, d, params)
-    vec = _frame_vectors(a)
-    w1, w2 = _law_slopes(law, area, jnp.arcsin(vec[7]))
-    return _node_blocks(*_materialized(B, vec, _exact_coefficients(vec, w1, w2)))
+    return _closed_form_hessian(xl, d, params, _exact_coefficients)
 
 
 def tangent_space_hessian(xl, d, params):
@@ -80,8 +77,6 @@ def tangent_space_hessian(xl, d, params):
     the exact element Hessian is K H_a K^T with K = B kron I3 and H_a the Hessian of
     area * W(gamma(a)) in the six tangent components (J/m^2; by autodiff: the reference
     the closed forms below are tested against)."""
-    import jax
-
     K, a, law, area = _tangent_map(xl, d, params)
 
     def w(a6):
@@ -153,7 +148,7 @@ def angle_frame_hessian(a6, w1, w2):
     return Q, M
 
 
-def angle_frame_abs_hessian(a6, w1, w2, frame=None):
+def angle_frame_abs_hessian(a6, w1, w2):
     """A positive semi-definite substitute (6, 6) for the Hessian of area * W(gamma(a)),
     in closed form (no eigen-solver): Q |M| Q^T with M of :func:`angle_frame_hessian`.
     The out-of-plane 2 x 2 block is replaced by its absolute value exactly. The in-plane
@@ -161,9 +156,8 @@ def angle_frame_abs_hessian(a6, w1, w2, frame=None):
     and differences of the two tangents' (radial, normal) pairs, two 2 x 2 blocks
     [[0, -w1], [-w1, 2 w2]] and [[0, -w1], [-w1, 0]], each replaced by its absolute value:
     D |Mt| D, exactly the absolute value of the block when r1 = r2 (yarn stretches are
-    1e-3 or less in a drape) and positive semi-definite always. ``frame``: the
-    :func:`_frame_vectors` of ``a6`` when the caller has them."""
-    vec = _frame_vectors(a6) if frame is None else frame
+    1e-3 or less in a drape) and positive semi-definite always."""
+    vec = _frame_vectors(a6)
     A4 = _frame_blocks(vec, _abs_coefficients(vec, w1, w2))
     return A4.transpose(0, 2, 1, 3).reshape(6, 6)
 
@@ -218,8 +212,8 @@ def _frame_blocks(vec, coef):
 def _materialized(B, vec, coef):
     """(B, Q M Q^T in blocks) with B, the frame vectors and M's entries first packed into
     one array behind an optimisation barrier. Without it XLA's CPU fusion recomputes the
-    entries (square roots, divisions) inside every one of the 81 outputs: 30 ms against
-    3.7 ms per assembly of A's 10 mm drape (4050 triangles)."""
+    entries (square roots, divisions) inside every one of the 81 outputs: 30.6 ms against
+    3.1 ms per projected assembly of A's 10 mm drape (4050 triangles)."""
     keys = list(coef)
     packed = jax.lax.optimization_barrier(jnp.concatenate(
         [B.reshape(-1), jnp.concatenate(vec[:5]), jnp.stack([coef[k] for k in keys])]))
@@ -238,8 +232,6 @@ def _node_blocks(B, A4):
 
 def _law_slopes(law, area, g):
     """(area W'(g), area W''(g)) (J)."""
-    import jax
-
     def w(t):
         return area * sl.energy_density(law, t)
 
@@ -273,10 +265,17 @@ def _shear_law_psd_hessian(xl, d, params, load):
     in closed form: K A K^T with A = :func:`angle_frame_abs_hessian` of the tangents
     (no eigen-decomposition, no small matmuls; measured on sample A's 10 mm drape, 4050
     triangles: see ``benchmarks/results/shear_law_projection.json``)."""
+    return _closed_form_hessian(xl, d, params, _abs_coefficients)
+
+
+def _closed_form_hessian(xl, d, params, coefficients):
+    """B M B^T (9, 9) of one triangle with M's frame entries from ``coefficients(frame
+    vectors, area W', area W'')``: :func:`_exact_coefficients` or
+    :func:`_abs_coefficients`."""
     B, a, law, area = _tangent_basis(xl, d, params)
     vec = _frame_vectors(a)
     w1, w2 = _law_slopes(law, area, jnp.arcsin(vec[7]))
-    return _node_blocks(*_materialized(B, vec, _abs_coefficients(vec, w1, w2)))
+    return _node_blocks(*_materialized(B, vec, coefficients(vec, w1, w2)))
 
 
 def shear_law_term(mesh):
