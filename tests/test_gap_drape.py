@@ -11,6 +11,7 @@ from test_case import SPEC_EXAMPLE
 
 from jaxtex.cli import main
 from jaxtex.gap.drape_features import (
+    DRAW_IN_ORDERS,
     Cloud,
     drape_features,
     feature_grid,
@@ -85,8 +86,15 @@ def test_spectrum_features_are_rotation_invariant_draw_in_is_not(grid):
     for b in ("fold_amplitude", "fold_number", "spectrum_m1", "spectrum_m2", "height"):
         ok = np.isfinite(f0[b])
         assert np.allclose(f0[b][ok], f1[b][ok], atol=1e-6 if b != "fold_number" else 1e-3)
-    # the square's outline turns with it: draw-in by azimuth sees a rotation
-    assert np.nanmax(np.abs(f0["draw_in"] - f1["draw_in"])) > 5e-3
+    # the square's outline turns with it: draw-in by azimuth sees a rotation, in the sine
+    # of the corners' order (a small turn a of the outline s(phi) draws in -a s'(phi),
+    # odd about each corner), with the turn's sign (the cosine enters at second order)
+    h0, h1 = f0["draw_in_harmonics"], f1["draw_in_harmonics"]
+    f2 = drape_features(Cloud(pts @ R, c0.weight), grid, MOLD)["draw_in_harmonics"]
+    i4 = 2 * DRAW_IN_ORDERS.index(4)
+    d1, d2 = h1 - h0, f2 - h0
+    assert abs(d1[i4 + 1]) > 5e-3 and abs(d1[i4 + 1]) > 2 * abs(d1[i4])  # 17 deg: 2.9x
+    assert np.sign(d1[i4 + 1]) == -np.sign(d2[i4 + 1])
 
 
 def test_uneven_density_gives_the_same_ring_profile(grid):
@@ -118,7 +126,7 @@ def test_mesh_and_scan_of_one_surface_give_the_same_features(grid):
     assert np.abs(fm["height"] - fs["height"])[ok].max() < 3e-4
     fl = _flange(grid)
     assert np.allclose(fm["fold_amplitude"][fl], fs["fold_amplitude"][fl], rtol=0.1)
-    assert np.nanmax(np.abs(fm["draw_in"] - fs["draw_in"])) < 1.5e-3
+    assert np.nanmax(np.abs(fm["draw_in_harmonics"] - fs["draw_in_harmonics"])) < 1.5e-3
 
 
 def _ref_cloud():
@@ -226,3 +234,24 @@ def test_tiny_blind_drape_control_is_none_and_the_report_follows_the_spec(tmp_pa
     assert abs(sum(w["share"] for w in saved["where"]) - 1.0) < 1e-9
     assert {c["effect"] for c in saved["candidates"]} == {"anisotropy", "cut_rotation"}
     assert (out.parent / "nominal.ply").stat().st_size > 0
+
+
+def test_a_turned_specimen_drapes_as_the_turned_nominal_drape():
+    # the diagnosis fits cut_rotation by turning nominal drapes instead of solving
+    # (rotated_state): exact where the drape is well posed, since tools, gravity and
+    # friction are axisymmetric and the yarns and the imperfection turn with the mesh
+    from jaxtex.gap.drape import DrapeModel, rotated_state
+
+    fab = {"a1111": 8559.0, "a2222": 8559.0, "a1212": 311.2, "a1122": 14.2,
+           "d11": 5e-6, "d22": 5e-6, "areal_density": 0.08}
+    dm = DrapeModel(fabric=fab, mold_dims=(0.03, 0.031, 0.003, 0.01, 0.0), side_m=0.06,
+                    element_m=0.003, gravity=9.81, tool_friction=0.2, physics="experiment")
+    x0, tris = dm.solve(0)
+    x1, _ = dm.solve(0, "cut_rotation", {"angle_deg": 7.0})
+    xr, tr = rotated_state((x0, tris), 7.0)
+    assert np.array_equal(tr, tris)
+    assert np.abs(x0[:, 2]).max() > 5e-3  # formed, not flat
+    # the turned drape's nodes sit where the turned nominal's do (a 7 deg turn moves the
+    # corners by 5 mm): to within the solver's tolerance
+    assert np.abs(xr - x1).max() < 1e-6
+    assert np.abs(xr - x0).max() > 3e-3

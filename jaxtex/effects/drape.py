@@ -118,7 +118,9 @@ class Gravity(Effect):
         self.require_scene(scene, DrapeScene, "drape scene")
         if _same(self.g, scene.process.gravity_m_per_s2):
             return scene
-        return eqx.tree_at(lambda s: s.process.gravity_m_per_s2, scene, self.g)
+        from jaxtex.scenes.drape import with_gravity
+
+        return with_gravity(scene, self.g)
 
 
 class CutRotation(Effect):

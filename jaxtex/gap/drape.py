@@ -7,10 +7,12 @@ Everything is judged on the fold-phase-robust features of :mod:`jaxtex.gap.drape
 (draw-in by azimuth, ring heights, fold amplitude / number / low-order spectrum by ring).
 
 **Nominal model** (:class:`DrapeModel`): the case's fabric entries, mould, specimen and
-``[process]`` (gravity, tool friction; absent = 0) on the "seed" physics preset
-(no self-contact, linear a1212, contact at the mid-surface) at :data:`ELEMENT_M`
-(10 mm) -- an assumption forced by speed: the experiment preset costs ~10x per drape on
-this CPU. Imperfection :data:`IMPERFECTION_M` (0.2 mm), 5 load steps.
+``[process]`` (gravity, tool friction; absent = 0) on the "experiment" physics preset for
+everything the case leaves open (self-contact with the fabric's thickness, the contact
+offset, the settling stage, the final relaxation, force tolerances scaled to a node's
+weight where there is gravity; the shear law of the fabric: the unit-cell law of the
+named ``preset`` at the case's a1212, else the linear a1212) at :data:`ELEMENT_M`
+(10 mm). Imperfection :data:`IMPERFECTION_M` (0.2 mm), 5 load steps.
 
 **Spread** (robust, with branches): :data:`ENSEMBLE_SIZE` nominal drapes that differ only
 in the imperfection seed. Per feature the centre is the members' median and the scale
@@ -34,28 +36,34 @@ the mixture of the branches, each centred on its members' median:
 chi2_nom = min_b [chi2(y - c_b) + 2 ln(K / n_b)] (a branch that one seed in K reaches
 costs 2 ln K). The measurement sits on the branch of the
 minimum (reported as ``branch``), and every effect is fitted around that branch's centre,
-its shift computed at that branch's member nearest to the scan (common random numbers:
-the same imperfection with and without the effect). So a minority branch neither
-widens the spread for every effect nor passes for an effect.
+with its shift from that branch's members (below). So a minority branch neither widens
+the spread for every effect nor passes for an effect.
 
-**Screening and fits** (finite differences across solves, not the adjoint): each effect
-is solved once per parameter at one to four trial values (:data:`TRIAL`: friction 0.15
-and 0.35, anisotropy ratio 1.25 and 0.8, cut_rotation +-1 and +-4 deg, because they act
-nonlinearly: on a generated case with mu = 0.37 planted a 0.2 trial gained nothing and
-0.37 gained 30 nats, and a 5.5 deg rotation was fitted as 0.9 deg from a 1 deg trial;
-``placement_offset`` 3 mm, which also screens effects whose first derivative of a ring
-average vanishes by symmetry), giving the secant sensitivity, at the branch's member
-like every solve of the fit (measured on a generated case with friction 0.37 planted:
-the mu = 0.37 shift computed at the branch's member takes the chi2 from 204 to 144, the
-same shift computed at another seed, on another branch, moves the features 4x as far and
-worsens it to 514: an effect's shift is branch-dependent, so sharing trial solves across
-scans of one setup, which would save a gravity drape (~5 min here) per scan, is not
-done); then Gauss-Newton in the effect's dimensionless scale z = (p - p_nominal) / scale
-(box-clipped to :data:`PRIOR`) with Broyden updates of the sensitivity after each new
-solve, ``iterations`` solves per effect (default 2). An effect whose trial solve and
-predicted Gauss-Newton step both gain less than 1 nat is screened out (no further
-solves). The fitted point is the solved point of least chi2 (its gap is a real
-simulation, not an extrapolation).
+**Effect shifts**: an effect's shift of the features is the median, over the
+:data:`SHIFT_MEMBERS` (3) members nearest to the scan (its branch's first), of each
+member's features with minus without the effect (common random numbers: the same
+imperfection). One member's shift carries its own fold-branch change -- measured on a
+generated case with friction 0.37 planted: the shift at one member took the chi2 from 204
+to 144, at another member on another branch it worsened it to 514 -- and a median of
+three outvotes one such member. ``cut_rotation`` needs no solve: the tools, gravity and
+holder are axisymmetric and the yarns and the imperfection turn with the mesh, so a
+turned specimen drapes as the turned nominal drape (:func:`rotated_state`; tested to 1e-6
+m on a drape with gravity and friction; a frictionless weightless drape drifts freely, so
+there it holds for the ensemble, not node by node); it is searched over every whole
+degree of its range and refined to 0.25 deg.
+
+**Screening and fits** (finite differences across solves, not the adjoint): each solved
+effect is evaluated once per parameter at one or two trial values (:data:`TRIAL`:
+friction 0.15 and 0.35, anisotropy ratio 1.25 and 0.8, because they act nonlinearly: on
+a generated case with mu = 0.37 planted a 0.2 trial gained nothing and 0.37 gained 30
+nats; gravity 9.81 (or without, where the case states it); ``placement_offset`` 3 mm,
+which also screens effects whose first derivative of a ring average vanishes by
+symmetry), giving the secant sensitivity; then Gauss-Newton in the effect's
+dimensionless scale z = (p - p_nominal) / scale (box-clipped to :data:`PRIOR`) with
+Broyden updates of the sensitivity after each new evaluation, ``iterations`` per effect
+(default 2). An effect whose trial and predicted Gauss-Newton step both gain less than
+1 nat is screened out (no further solves). The fitted point is the evaluated point of
+least chi2 (its gap is a real simulation, not an extrapolation).
 
 **Evidence, identifiable, diagnosis, uncertainty**: the rules of the shear half
 (:mod:`jaxtex.gap.shear`): Laplace evidence (chi2_nom - chi2_fit) / 2 - ln(V / V_post)
@@ -72,6 +80,7 @@ import dataclasses
 import hashlib
 import json
 import math
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -95,7 +104,7 @@ from jaxtex.metrics.outline import outline_by_azimuth
 ELEMENT_M = 0.01
 ENSEMBLE_SIZE = 8
 IMPERFECTION_M = 2e-4
-PHYSICS = "seed"
+PHYSICS = "experiment"
 FLOOR = {"m": 5e-4, "folds per turn": 0.5}
 SHRINK = 0.5
 ROTATION_SD_DEG = 0.5 / math.sqrt(3.0)
@@ -107,9 +116,13 @@ PRIOR = {"tool_friction": {"mu": (0.0, 0.6)}, "gravity": {"g": (0.0, 12.0)},
          "placement_offset": {"dx": (-0.01, 0.01), "dy": (-0.01, 0.01)},
          "anisotropy": {"ratio": (0.5, 2.0)}}
 TRIAL = {"tool_friction": {"mu": (0.15, 0.35)}, "gravity": {"g": (9.81,)},
-         "cut_rotation": {"angle_deg": (1.0, -1.0, 4.0, -4.0)},
+         "cut_rotation": {"angle_deg": tuple(float(a) for a in range(-10, 11) if a)},
          "placement_offset": {"dx": (3e-3,), "dy": (3e-3,)},
          "anisotropy": {"ratio": (0.25, -0.2)}}
+# effects whose drape is a turned nominal drape (no solve: :func:`rotated_state`)
+SYMMETRIC = ("cut_rotation",)
+# members whose median shift is an effect's shift: the nearest to the scan on its branch
+SHIFT_MEMBERS = 3
 
 
 # ----------------------------------------------------------------- the nominal model
@@ -131,6 +144,7 @@ class DrapeModel:
     imperfection_m: float = IMPERFECTION_M
     n_steps: int = 5
     mesh_pattern: str = "diagonal"
+    shear_law_preset: str | None = None  # [fabric] preset: that sample's unit-cell law
     cache_dir: str | None = None
     solves: int = 0
     solve_seconds: float = 0.0
@@ -165,10 +179,23 @@ class DrapeModel:
         sc = drape_scene(self.fabric, proc, mold, side_m=self.side_m,
                          element_m=self.element_m, imperfection_m=self.imperfection_m,
                          seed=int(seed), n_steps=self.n_steps, physics=self.physics,
-                         mesh_pattern=self.mesh_pattern)
+                         mesh_pattern=self.mesh_pattern, shear_law=self.shear_law())
         if effect is not None:
             sc = DRAPE_EFFECTS[effect]().with_params(**params).apply(sc)
         return sc
+
+    def shear_law(self):
+        """The in-plane shear law: the unit-cell law (crossover friction, locking) of
+        :attr:`shear_law_preset` at the case's a1212 when the case names a preset, else
+        None (the membrane's linear a1212)."""
+        if self.shear_law_preset is None:
+            return None
+        from jaxtex.fabric import preset
+        from jaxtex.scenes.physics import JAM_MODULUS_CAO2008_PA
+        from jaxtex.unitcell.shear import shear_law
+
+        return shear_law(preset(self.shear_law_preset), a1212=float(self.fabric["a1212"]),
+                         jam_modulus=JAM_MODULUS_CAO2008_PA)
 
     def key(self, seed, effect, params) -> str:
         d = dataclasses.asdict(self)
@@ -225,6 +252,7 @@ def model_of_case(case, *, element_m: float = ELEMENT_M, cache_dir=None) -> Drap
                                  m.blank_holder_pressure),
                       side_m=case.side, cut_angle_deg=case.cut_angle_deg,
                       gravity=case.process.gravity, tool_friction=case.process.tool_friction,
+                      shear_law_preset=case.fabric.preset,
                       element_m=min(element_m, m.punch_radius / 10.0), cache_dir=cache_dir)
 
 
@@ -392,12 +420,34 @@ def _gn(Jw, rw, lo, hi):
     return np.clip(z, lo, hi)
 
 
-def fit_effect(name: str, model: DrapeModel, seed: int, features_of, base: np.ndarray,
+def member_shift(per_member: list) -> np.ndarray | None:
+    """The median over members of their feature shifts (a list of (v,) arrays, NaN where
+    a member lacks a feature); None when no member solved."""
+    rows = [r for r in per_member if r is not None]
+    if not rows:
+        return None
+    with warnings.catch_warnings():  # a feature no member has: 0 shift, not a warning
+        warnings.simplefilter("ignore", RuntimeWarning)
+        med = np.nanmedian(np.array(rows), axis=0)
+    return np.nan_to_num(med)
+
+
+def rotated_state(state, angle_deg: float):
+    """``state`` = (x, tris) turned by ``angle_deg`` about the mould axis: the drape of the
+    specimen placed turned by that angle (the tools, gravity and holder are axisymmetric,
+    and the imperfection and the yarns turn with the mesh, so the physics is equivariant)."""
+    return _rotated(state[0], 2, angle_deg), state[1]
+
+
+def fit_effect(name: str, model: DrapeModel, seeds: list, features_of, bases: np.ndarray,
                rw: np.ndarray, L: np.ndarray, valid: np.ndarray, length: np.ndarray,
                y: np.ndarray, centre: np.ndarray, chi2_nom: float, *,
                iterations: int = 2) -> DrapeFit:
-    """Fit effect ``name`` (module docstring): trial solves, Gauss-Newton with Broyden
-    updates, at imperfection ``seed`` whose nominal features are ``base`` (valid ones)."""
+    """Fit effect ``name`` (module docstring): trial values, then Gauss-Newton with
+    Broyden updates, on the median shift over the members of imperfection ``seeds``
+    (nearest to the scan first) whose nominal features are ``bases`` (M, v).
+    ``cut_rotation`` turns the members' nominal states (:func:`rotated_state`) instead
+    of solving, so it is cheap and exact, and is searched on a finer set of trials."""
     keys = list(PRIOR[name])
     nom = model.nominal_params(name)
     sc = np.array([float(DRAPE_EFFECTS[name]().scale()[k]) for k in keys])
@@ -406,19 +456,33 @@ def fit_effect(name: str, model: DrapeModel, seed: int, features_of, base: np.nd
     p_nom = np.array([nom[k] for k in keys])
     solved = [(np.zeros(len(keys)), np.zeros_like(rw), None)]
     nsolve = 0
+    symmetric = name in SYMMETRIC
+    nominal_states = [model.solve(s) for s in seeds] if symmetric else None
 
     def params_of(z):
         return {k: float(p_nom[i] + z[i] * sc[i]) for i, k in enumerate(keys)}
 
     def evaluate(z):
         nonlocal nsolve
-        st = model.solve(seed, name, params_of(z))
-        nsolve += 1
-        if st is None:
+        p = params_of(z)
+        per, first = [], None
+        for j, s in enumerate(seeds):
+            if symmetric:
+                st = (None if nominal_states[j] is None
+                      else rotated_state(nominal_states[j], p["angle_deg"]))
+            else:
+                st = model.solve(s, name, p)
+                nsolve += 1
+            if st is None:
+                per.append(None)
+                continue
+            first = first if first is not None else st
+            per.append(features_of(st)[valid] - bases[j])
+        shift = member_shift(per)
+        if shift is None:
             return None
-        f = features_of(st)[valid] - base
-        w = np.linalg.solve(L, np.nan_to_num(f))
-        solved.append((np.array(z, float), w, st))
+        w = np.linalg.solve(L, shift)
+        solved.append((np.array(z, float), w, first))
         return w
 
     J = np.zeros((len(rw), len(keys)))
@@ -439,11 +503,20 @@ def fit_effect(name: str, model: DrapeModel, seed: int, features_of, base: np.nd
                 best_t = (c2, w / zt[i])
         if best_t is not None:  # the secant of the best trial (effects are nonlinear)
             J[:, i] = best_t[1]
+    if symmetric:  # cheap evaluations: refine the best trial locally, central secant
+        for h in (0.5, 0.25):
+            zb = min(solved, key=lambda t: float((rw - t[1]) @ (rw - t[1])))[0]
+            for d in (-h, h):
+                evaluate(np.clip(zb + d / sc, lo, hi))
+        zb = min(solved, key=lambda t: float((rw - t[1]) @ (rw - t[1])))[0]
+        wp, wm = evaluate(zb + 0.25 / sc), evaluate(zb - 0.25 / sc)
+        if wp is not None and wm is not None:
+            J[:, 0] = (wp - wm) / (0.5 / sc[0])
     chi2s = [float((rw - w) @ (rw - w)) for _, w, _ in solved]
     z1 = _gn(J, rw, lo, hi)
     pred = float((rw - J @ z1) @ (rw - J @ z1))
     screened = 0.5 * (chi2_nom - min(chi2s)) < 1.0 and 0.5 * (chi2_nom - pred) < 1.0
-    if not screened:
+    if not screened and not symmetric:
         for _ in range(iterations):
             if min(np.max(np.abs(z1 - z)) for z, _, _ in solved) < 0.02 * max(
                     1.0, float(np.max(np.abs(z1)))):
@@ -517,7 +590,8 @@ def nominal_grid(model: DrapeModel, seed: int = 0):
 
 def diagnose_drape(model: DrapeModel, scan_points, *, name: str = "scan",
                    ensemble_size: int = ENSEMBLE_SIZE, iterations: int = 2,
-                   effects=EFFECTS, log=None) -> tuple[DrapeDiagnosis, object]:
+                   effects=EFFECTS, shift_members: int = SHIFT_MEMBERS,
+                   log=None) -> tuple[DrapeDiagnosis, object]:
     """Diagnose the gap between a scan (m, 3) m and the nominal ``model`` (module
     docstring). Returns (diagnosis, the scan measurement)."""
     from jaxtex.gap.scan import feature_noise, measure_scan
@@ -571,17 +645,24 @@ def diagnose_drape(model: DrapeModel, scan_points, *, name: str = "scan",
         if best_b is None or chi < best_b[0]:
             best_b = (chi, lab, idx, c)
     chi2_nom, lab, idx, centre = best_b
-    near = min(idx, key=lambda i: float(np.sum(np.linalg.solve(
-        sp.L, np.nan_to_num(y[v] - Fv[i])) ** 2)))
-    seed_b = seeds[near]
+
+    def d2(i):
+        return float(np.sum(np.linalg.solve(sp.L, np.nan_to_num(y[v] - Fv[i])) ** 2))
+
+    # the branch's members nearest first, then the nearest others: a median over three
+    # outvotes one member whose fold branch changes with the effect
+    others = [i for i in range(len(seeds)) if i not in idx]
+    nearest = (sorted(idx, key=d2) + sorted(others, key=d2))[:shift_members]
+    seed_b = seeds[nearest[0]]
+    shift_seeds = [seeds[i] for i in nearest]
     rw = np.linalg.solve(sp.L, np.nan_to_num(y[v] - centre))
-    base = np.nan_to_num(Fv[near])
+    bases = np.nan_to_num(Fv[nearest])
     say(f"gap: {v.sum()} features, chi2 nominal {chi2_nom:.1f}, branch {lab} "
-        f"({len(idx)}/{ensemble_size} members), fitting at seed {seed_b}")
+        f"({len(idx)}/{ensemble_size} members), effect shifts at seeds {shift_seeds}")
     fits = []
     for e in effects:
-        fits.append(fit_effect(e, model, seed_b, feats, base, rw, sp.L, v, length, y[v],
-                               centre, chi2_nom, iterations=iterations))
+        fits.append(fit_effect(e, model, shift_seeds, feats, bases, rw, sp.L, v, length,
+                               y[v], centre, chi2_nom, iterations=iterations))
         f = fits[-1]
         say(f"gap: {e}: {f.params} evidence {f.evidence:.1f} shrink {f.shrink:.2f} "
             f"({model.solves} solves, {model.solve_seconds:.0f} s)")
@@ -599,7 +680,7 @@ def diagnose_drape(model: DrapeModel, scan_points, *, name: str = "scan",
                                                           if f.effect == tied[0]))
     spread_m = float(np.sqrt(np.mean(np.diag(sp.C)[length])))
     branch = {"fold_number_flange": lab, "members": len(idx), "of": ensemble_size,
-              "nearest_member_seed": int(seed_b),
+              "nearest_member_seed": int(seed_b), "shift_seeds": shift_seeds,
               "measured_fold_number_flange": branch_label(y, layout),
               "member_labels": sp.labels}
     diag = DrapeDiagnosis(name, layout, grid, sp, y, centre, rms_length_gap(y[v] - centre, length),

@@ -15,7 +15,7 @@ as densely has twice the points at half the weight each.
 **Features** on a :class:`FeatureGrid` (fixed per case by the mould, the specimen side and
 the nominal drape, then used unchanged for every cloud):
 
-* ``draw_in`` (n_azimuth,) m: by azimuth bin, the smallest over the bin's points of the
+* the draw-in by azimuth bin (n_azimuth bins), the smallest over the bin's points of the
   flat square's outline radius at the point's azimuth
   (:func:`jaxtex.metrics.outline.square_outline`) minus the point's plan radius: the
   draw-in of the outermost point. Per point, because within a bin the square's edge
@@ -27,8 +27,12 @@ the nominal drape, then used unchanged for every cloud):
   harmonic a + b cos + c sin are split off: ``draw_in_mean`` (1,) m = a,
   ``draw_in_drift`` (1,) m = sqrt(b^2 + c^2) (phase-free: on a spherical punch in a
   concentric cavity a frictionless sheet's sideways drift is a near-zero-energy mode,
-  set by the imperfection: two nominal seeds drifted 20 mm apart) and ``draw_in`` is
-  what is left by azimuth;
+  set by the imperfection: two nominal seeds drifted 20 mm apart), and of the rest only
+  ``draw_in_harmonics`` (6,) m, the cos and sin coefficients of orders
+  :data:`DRAW_IN_ORDERS` = 2 (warp against weft), 4 (the corners; a turn moves them into
+  the sine) and 8: the higher orders follow where the folds meet the cut edge (measured:
+  +-10 mm per bin between nominal seeds at 10 mm elements), which is fold phase, not an
+  effect;
 * ``height`` (k,) m: the weighted mean height z on rings of plan radius (boxcar rings,
   width = spacing), the ring-averaged profile;
 * ``fold_amplitude`` (f,) m and ``fold_number`` (f,) folds per turn: on rings of the wall
@@ -65,7 +69,11 @@ from jaxtex.metrics.wrinkles import region_radii
 MIN_COVERAGE = 0.5
 N_SECTORS = 36
 M_MAX = 40
-BLOCKS = ("draw_in", "draw_in_mean", "draw_in_drift", "height", "fold_amplitude",
+#: azimuthal orders of the draw-in kept as features (cos, sin each): m = 2 the warp / weft
+#: difference, m = 4 the square's corners (its sine: a turn), m = 8 their shape
+DRAW_IN_ORDERS = (2, 4, 8)
+BLOCKS = ("draw_in_harmonics", "draw_in_mean", "draw_in_drift", "height",
+          "fold_amplitude",
           "fold_number", "spectrum_m1", "spectrum_m2", "spectrum_m4")
 UNITS = {"fold_number": "folds per turn"}
 
@@ -192,7 +200,15 @@ def drape_features(cloud: Cloud, grid: FeatureGrid, mold) -> dict:
     B = np.stack([np.ones_like(az), np.cos(az), np.sin(az)], axis=1)
     coef = np.linalg.lstsq(B[ok], din[ok], rcond=None)[0] if ok.sum() >= 6 else \
         np.full(3, np.nan)
-    out = {"draw_in": din - B @ coef, "draw_in_mean": np.array([coef[0]]),
+    # the rest by its low orders only: above m = 8 the outline follows where the folds
+    # meet the edge (measured: +-10 mm per bin between nominal seeds), not the effect
+    H = np.stack([f(m * az) for m in DRAW_IN_ORDERS for f in (np.cos, np.sin)], axis=1)
+    if ok.sum() >= 6 + H.shape[1]:
+        harm = np.linalg.lstsq(np.concatenate([B, H], axis=1)[ok], din[ok],
+                               rcond=None)[0][3:]
+    else:
+        harm = np.full(H.shape[1], np.nan)
+    out = {"draw_in_harmonics": harm, "draw_in_mean": np.array([coef[0]]),
            "draw_in_drift": np.array([math.hypot(coef[1], coef[2])])}
     half = 0.5 * grid.ring_width_m
     hz = np.full(len(grid.height_radii_m), np.nan)
@@ -243,8 +259,9 @@ def feature_layout(grid: FeatureGrid, r_outline_m: np.ndarray) -> FeatureLayout:
     nominal outline radius of each draw-in bin (its region)."""
     block, radius = [], []
     for b in BLOCKS:
-        rr = (r_outline_m if b == "draw_in" else
-              [float(np.nanmedian(r_outline_m))] if b.startswith("draw_in_") else
+        r_med = float(np.nanmedian(r_outline_m))
+        rr = ([r_med] * 2 * len(DRAW_IN_ORDERS) if b == "draw_in_harmonics" else
+              [r_med] if b.startswith("draw_in_") else
               grid.height_radii_m if b == "height" else grid.fold_radii_m)
         block += [b] * len(rr)
         radius += list(np.asarray(rr, float))

@@ -2,7 +2,7 @@
 hidden effect.
 
 **Generator** (no inverse crime): the measured specimen is a drape on a *finer mesh with
-another element size* (:data:`GEN_ELEMENT_M`, 8.33 mm = side / 30, against the
+another element size* (:data:`GEN_ELEMENT_M`, 8.33 mm = side / 36, against the
 diagnosis' 10 mm) and *its own imperfection seed* (1000 + case; the diagnosis' ensemble
 uses seeds 0..7), with the hidden effect applied by the effect library (the physics, not
 the discretisation). The scan is synthesised from its final surface, never from nodes:
@@ -17,7 +17,8 @@ the discretisation). The scan is synthesised from its final surface, never from 
   translation of up to 1 mm in a random direction.
 
 **Cases** (one nominal setup, stated: a balanced fabric a1111 = a2222 = 8559 N/m, a1212 =
-311.2 N/m, a1122 = 14.2 N/m, bending 5e-6 N m, 0.08 kg/m^2; a 250 mm square at 0 deg;
+311.2 N/m, a1122 = 14.2 N/m, bending 5e-6 N m, 0.08 kg/m^2; a 300 mm square at 0 deg (a 250 mm one
+slides off the die into the cavity under its own weight when frictionless);
 punch radius 100 mm, die 103 mm, fillet 10 mm, stroke 50 mm; no gravity, no tool friction
 stated). Hidden effect drawn in turn among ``none`` (the controls), ``tool_friction``
 (mu 0.1-0.4), ``gravity`` (9.81 m/s^2: a real specimen has its weight), ``cut_rotation``
@@ -26,11 +27,12 @@ stated). Hidden effect drawn in turn among ``none`` (the controls), ``tool_frict
 parameters, imperfection seed 2000 + case, its own scan artefacts), its ``--holdout``.
 
 **Identifiable** (known to the generator): the planted effect's shift of the clean
-features of the generator's specimen (with minus without the effect, same seed, fine
-mesh) under the diagnosis' spread: beyond the 99 % point of chi-square with n features
-(the diagnosis' rule for a nominal gap: one specimen's shift carries its own fold-branch
-change) and :func:`jaxtex.gap.shear.is_identifiable` with the Occam factor of the
-diagnosis' fit of that effect (the candidates' rule).
+features (with minus without the effect, same seed, fine mesh; the median over the
+case's specimen, its sibling's and one more, since one specimen's shift carries its own
+fold-branch change) under the diagnosis' spread: beyond the 99 % point of chi-square
+with n features (the diagnosis' rule for a nominal gap) and
+:func:`jaxtex.gap.shear.is_identifiable` with the Occam factor of the diagnosis' fit of
+that effect (the candidates' rule).
 
 **Scores**: :func:`jaxtex.gap.selftest.score` (confusion matrix, top-1/top-2, controls
 "none", non-identifiable called "none", median shrink, holdout, one-sigma coverage) into
@@ -52,10 +54,10 @@ import numpy as np
 
 EFFECTS = ("none", "tool_friction", "gravity", "cut_rotation", "placement_offset",
            "anisotropy")
-GEN_ELEMENT_M = 0.25 / 30
+GEN_ELEMENT_M = 0.30 / 36
 SETUP = {"fabric": {"a1111": 8559.0, "a2222": 8559.0, "a1212": 311.2, "a1122": 14.2,
                     "bending": [5e-6, 5e-6], "areal_density": 0.08},
-         "side": 0.25, "cut_angle_deg": 0.0,
+         "side": 0.30, "cut_angle_deg": 0.0,
          "mold": {"punch_radius": 0.1, "die_radius": 0.103, "die_fillet": 0.01,
                   "stroke": 0.05}}
 
@@ -156,22 +158,36 @@ def _lock(folder: Path) -> bool:
     return True
 
 
+#: generator seeds beyond the case's own whose with-minus-without shifts enter the
+#: planted effect's median shift (the case's sibling is one of them)
+TRUTH_SEEDS = (2000, 3000)
+
+
 def planted_identifiable(diag, gen, seed, effect, params, grid_feats) -> tuple[bool, float]:
-    """(identifiable, d^2): whether the planted effect moves the generator specimen's
+    """(identifiable, d^2): whether the planted effect moves the generator's specimens'
     clean features beyond the diagnosis' spread (module docstring), and the Mahalanobis
-    d^2 of that shift. Beyond the spread means both the diagnosis' rule for a nominal gap
-    (d^2 above the 99 % point of chi-square with n features: a single specimen's shift
-    carries its own fold-branch change, which alone reads as d^2 ~ n) and the candidates'
-    rule (:func:`jaxtex.gap.shear.is_identifiable` with the Occam factor of the fit)."""
+    d^2 of that shift. The shift is the median over three generator specimens (seed
+    ``seed`` and ``seed`` + 1000, + 2000: the case's, its sibling's and one more) of each
+    one's features with minus without the effect: one specimen's shift carries its own
+    fold-branch change (on a frictionless sheet, its free drift), which is not the
+    effect. Beyond the spread means both the diagnosis' rule for a nominal gap (d^2 above
+    the 99 % point of chi-square with n features) and the candidates' rule
+    (:func:`jaxtex.gap.shear.is_identifiable` with the Occam factor of the diagnosis' fit
+    of that effect)."""
+    from jaxtex.gap.drape import member_shift
     from jaxtex.gap.shear import is_identifiable
 
     if effect == "none":
         return False, 0.0
-    s0, s1 = gen.solve(seed), gen.solve(seed, effect, params)
-    if s0 is None or s1 is None:
-        return False, float("nan")
     v = diag.spread.valid
-    d = np.nan_to_num(grid_feats(s1)[v] - grid_feats(s0)[v])
+    per = []
+    for s in (seed, *(seed - 1000 + t for t in TRUTH_SEEDS)):
+        s0, s1 = gen.solve(s), gen.solve(s, effect, params)
+        per.append(None if s0 is None or s1 is None
+                   else grid_feats(s1)[v] - grid_feats(s0)[v])
+    d = member_shift(per)
+    if d is None:
+        return False, float("nan")
     w = np.linalg.solve(diag.spread.L, d)
     d2 = float(w @ w)
     n = int(v.sum())

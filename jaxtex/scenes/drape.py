@@ -405,11 +405,7 @@ def drape_scene(
         by_weight = ph.weight_tolerance if weight_tolerance is None else bool(weight_tolerance)
         if by_weight and (not _concrete(process.gravity_m_per_s2)
                                     or float(process.gravity_m_per_s2) > 0):
-            # the smallest physical force: one node's weight (a third of the smallest
-            # triangle's weight per triangle corner, the lightest material)
-            w_node = jax.lax.stop_gradient(
-                jnp.min(mesh.area) * jnp.min(jnp.atleast_1d(rho)) / 3.0
-                * process.gravity_m_per_s2)
+            w_node = node_weight_N(mesh.area, rho, process.gravity_m_per_s2)
             gtol = float(weight_rtol) * w_node
             path_rtol = 10.0 * float(weight_rtol) if path_rtol is None else path_rtol
             path_gtol = float(path_rtol) * w_node
@@ -439,6 +435,33 @@ def drape_scene(
         side_m=side_m, h_m=h, seed=int(seed), source=source, physics=ph.name,
         settle=settle, relax=relax, friction_passes=int(friction_passes),
         friction_tol=float(friction_tol))
+
+
+def node_weight_N(tri_area_m2, areal_density, g) -> Float[Array, ""]:
+    """The smallest physical force of a drape under gravity ``g`` (m/s^2): one node's
+    weight, a third of the smallest triangle's weight per corner, of the lightest
+    material (N; held fixed under differentiation)."""
+    return jax.lax.stop_gradient(jnp.min(tri_area_m2) * jnp.min(jnp.atleast_1d(
+        areal_density)) / 3.0 * g)
+
+
+def with_gravity(scene: DrapeScene, g, weight_rtol: float = 1e-2) -> DrapeScene:
+    """``scene`` with self-weight ``g`` (m/s^2). In a physics preset whose force
+    tolerances follow the node weight ("experiment"), a scene built without gravity has
+    the stiffness-scaled tolerance, far above the weight forces (660 node weights for
+    0.08 kg/m^2 on a 10 mm mesh): switching gravity on sets the weight-scaled tolerance
+    that :func:`drape_scene` gives a drape built with gravity (``weight_rtol`` times the
+    node weight, intermediate steps the same)."""
+    from jaxtex.scenes.physics import physics_preset
+
+    scene = eqx.tree_at(lambda s: s.process.gravity_m_per_s2, scene, g)
+    if not physics_preset(scene.physics).weight_tolerance or (
+            _concrete(g) and float(g) <= 0):
+        return scene
+    tol = float(weight_rtol) * node_weight_N(scene.mesh.area, scene.material.areal_density,
+                                             g)
+    c = eqx.tree_at(lambda k: (k.gtol_N, k.gtol_path_N), scene.constants, (tol, tol))
+    return dataclasses.replace(scene, constants=c)
 
 
 def _fabric_thickness(spec, areal_density) -> Float[Array, ""]:
