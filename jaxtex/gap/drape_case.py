@@ -44,9 +44,24 @@ def load_drape_case(path):
     return case, pts
 
 
+HOLDOUT_SEEDS = (0, 1, 2)
+
+
 def holdout_entry(diag, model_main, other, *, cache_dir=None, element_m=None) -> dict:
-    """Gap on another drape case before and after the diagnosed effect, unchanged."""
-    from jaxtex.gap.drape import ELEMENT_M, model_of_case, nominal_grid, rms_length_gap
+    """Gap on another drape case before and after the diagnosed effect, unchanged: the
+    other case's scan against the median features of its nominal drapes of
+    :data:`HOLDOUT_SEEDS`, and against those plus the effect's median shift over the
+    same members (the diagnosis' effect shift, :func:`jaxtex.gap.drape.member_shift`)."""
+    from jaxtex.gap.drape import (
+        ELEMENT_M,
+        SYMMETRIC,
+        features_with,
+        member_shift,
+        model_of_case,
+        nominal_grid,
+        rms_length_gap,
+        rotated_state,
+    )
     from jaxtex.gap.drape_features import drape_features, feature_vector
     from jaxtex.gap.scan import measure_scan
 
@@ -55,17 +70,28 @@ def holdout_entry(diag, model_main, other, *, cache_dir=None, element_m=None) ->
     grid, layout, st0, cloud0 = nominal_grid(model, 0)
     meas = measure_scan(pts, cloud0, model.mold)
     y = feature_vector(drape_features(meas.cloud, grid, model.mold))
-    from jaxtex.gap.drape import features_with
-
-    f0 = features_with(grid, model.mold)(st0)
+    feats = features_with(grid, model.mold)
+    nominal = [model.solve(s) for s in HOLDOUT_SEEDS]
+    f_nom = [None if st is None else feats(st) for st in nominal]
+    f0 = member_shift(f_nom)  # the median (NaN -> 0 where no member has a feature)
+    if f0 is None:
+        raise JaxtexError(f"{case.name}: no nominal drape converged")
     best = diag.best()
     f1 = f0
     if best is not None:
-        st1 = model.solve(0, best.effect, best.params)
-        if st1 is None:
+        per = []
+        for s, st, fn in zip(HOLDOUT_SEEDS, nominal, f_nom, strict=True):
+            if st is None:
+                continue
+            st1 = (rotated_state(st, best.params["angle_deg"]) if best.effect in SYMMETRIC
+                   else model.solve(s, best.effect, best.params))
+            per.append(None if st1 is None else feats(st1) - fn)
+        shift = member_shift(per)
+        if shift is None:
             raise JaxtexError(f"{case.name}: the drape with {best.effect} did not converge")
-        f1 = features_with(grid, model.mold)(st1)
-    ok = np.isfinite(y) & np.isfinite(f0) & np.isfinite(f1)
+        f1 = f0 + shift
+    has = np.isfinite(np.array([f for f in f_nom if f is not None])).any(axis=0)
+    ok = np.isfinite(y) & has
     lm = layout.length_mask[ok]
     return {"case": case.name, "gap_nominal": rms_length_gap((y - f0)[ok], lm),
             "gap_with_effect": rms_length_gap((y - f1)[ok], lm)}
