@@ -381,10 +381,13 @@ class DrapeDiagnosis:
 
     def report(self) -> dict:
         out = {"case": self.name, "test": "drape",
-               "metric": "rms_feature_m: rms difference of measured and simulated "
-                         "fold-phase-robust features in m (draw-in of the cut edge by "
-                         "azimuth, ring-averaged height, fold amplitude and low-order "
-                         "azimuthal spectrum by ring)",
+               "metric": "whitened_feature_gap_m: the rms, over the fold-phase-robust "
+                         "features (draw-in of the cut edge: mean, drift and azimuthal "
+                         "orders 2, 4, 8; ring-averaged height; fold amplitude, fold "
+                         "number and low-order azimuthal spectrum by ring), of the "
+                         "measured minus simulated features whitened by the spread's "
+                         "covariance, times the spread (m): a nominal specimen's gap is "
+                         "about the spread",
                "gap_nominal": self.gap_nominal, "spread": self.spread_m, "where": self.where,
                "candidates": [{"effect": f.effect, "params": f.params, "gap": f.gap,
                                "shrink": f.shrink, "evidence": f.evidence,
@@ -396,6 +399,21 @@ class DrapeDiagnosis:
             out["tied_with"] = self.tied_with
             out["separating_measurement"] = self.separating_measurement
         return out
+
+
+def spread_length_m(L: np.ndarray, length: np.ndarray) -> float:
+    """The spread (m): sqrt of the mean variance of the length features (C = L L^T)."""
+    return float(np.sqrt(np.mean(np.sum(L * L, axis=1)[length])))
+
+
+def whitened_gap(resid: np.ndarray, L: np.ndarray, length: np.ndarray) -> float:
+    """The gap (m): the rms of the whitened residual L^-1 ``resid`` over every valid
+    feature, times the spread (:func:`spread_length_m`). So a nominal specimen's gap is
+    about the spread, and every feature counts by how far it lies beyond its own spread
+    and correlations (the raw rms of the length features would be ruled by the noisiest
+    ones, the flange's fold amplitudes, and blind to a turn or a fold number)."""
+    w = np.linalg.solve(L, np.nan_to_num(resid))
+    return spread_length_m(L, length) * float(np.sqrt(np.mean(w * w)))
 
 
 def rms_length_gap(resid: np.ndarray, length: np.ndarray) -> float:
@@ -540,8 +558,8 @@ def fit_effect(name: str, model: DrapeModel, seeds: list, features_of, bases: np
         sd = np.sqrt(np.maximum(np.diag(cov), 0.0)) * sc
     except np.linalg.LinAlgError:
         sd = np.full(k, np.inf)
-    g_nom = rms_length_gap(y - centre, length)
-    g_fit = rms_length_gap(y - centre - shift, length)
+    g_nom = whitened_gap(y - centre, L, length)
+    g_fit = whitened_gap(y - centre - shift, L, length)
     moved = float(wb @ wb)
     return DrapeFit(name, params_of(zb), zb, shift, chi2, g_fit,
                     (g_nom - g_fit) / g_nom if g_nom > 0 else 0.0, float(evidence),
@@ -588,12 +606,24 @@ def nominal_grid(model: DrapeModel, seed: int = 0):
     return grid, feature_layout(grid, r_out), st, cloud
 
 
-def diagnose_drape(model: DrapeModel, scan_points, *, name: str = "scan",
-                   ensemble_size: int = ENSEMBLE_SIZE, iterations: int = 2,
-                   effects=EFFECTS, shift_members: int = SHIFT_MEMBERS,
-                   log=None) -> tuple[DrapeDiagnosis, object]:
-    """Diagnose the gap between a scan (m, 3) m and the nominal ``model`` (module
-    docstring). Returns (diagnosis, the scan measurement)."""
+@dataclasses.dataclass
+class NominalComparison:
+    """A scan on the nominal model's feature grid: the members' and the scan's features
+    and the spread they are judged against."""
+
+    grid: FeatureGrid
+    layout: FeatureLayout
+    members: np.ndarray  # (K, n) features of the nominal drapes
+    measurement: object  # jaxtex.gap.scan.ScanMeasurement
+    y: np.ndarray        # (n,) the scan's features
+    spread: Spread
+
+
+def compare_nominal(model: DrapeModel, scan_points, *, ensemble_size: int = ENSEMBLE_SIZE,
+                    log=None) -> NominalComparison:
+    """The scan (m, 3) m measured on the feature grid of ``model``'s nominal drape, and
+    the robust spread of ``ensemble_size`` nominal drapes, the scan's own feature noise and
+    what the registration leaves (module docstring)."""
     from jaxtex.gap.scan import feature_noise, measure_scan
 
     say = log or (lambda s: None)
@@ -626,6 +656,21 @@ def diagnose_drape(model: DrapeModel, scan_points, *, name: str = "scan",
                 for s in (1e-3, -1e-3))
             syst.append(0.5 * (fp - fm) * TRANSLATION_SD_M / 1e-3)
     sp = build_spread(members, y, layout, noise, syst, seeds)
+    return NominalComparison(grid, layout, members, meas, y, sp)
+
+
+def diagnose_drape(model: DrapeModel, scan_points, *, name: str = "scan",
+                   ensemble_size: int = ENSEMBLE_SIZE, iterations: int = 2,
+                   effects=EFFECTS, shift_members: int = SHIFT_MEMBERS,
+                   log=None) -> tuple[DrapeDiagnosis, object]:
+    """Diagnose the gap between a scan (m, 3) m and the nominal ``model`` (module
+    docstring). Returns (diagnosis, the scan measurement)."""
+    say = log or (lambda s: None)
+    cmp = compare_nominal(model, scan_points, ensemble_size=ensemble_size, log=say)
+    grid, layout, members, meas, y, sp, seeds = (cmp.grid, cmp.layout, cmp.members,
+                                                 cmp.measurement, cmp.y, cmp.spread,
+                                                 cmp.spread.seeds)
+    feats = features_with(grid, model.mold)
     v = sp.valid
     length = layout.length_mask[v]
     Fv = members[:, v]
@@ -678,12 +723,13 @@ def diagnose_drape(model: DrapeModel, scan_points, *, name: str = "scan",
         if tied:
             sep = separating(layout, v, sp.L, ok[0], next(f for f in ok
                                                           if f.effect == tied[0]))
-    spread_m = float(np.sqrt(np.mean(np.diag(sp.C)[length])))
+    spread_m = spread_length_m(sp.L, length)
     branch = {"fold_number_flange": lab, "members": len(idx), "of": ensemble_size,
               "nearest_member_seed": int(seed_b), "shift_seeds": shift_seeds,
               "measured_fold_number_flange": branch_label(y, layout),
               "member_labels": sp.labels}
-    diag = DrapeDiagnosis(name, layout, grid, sp, y, centre, rms_length_gap(y[v] - centre, length),
+    diag = DrapeDiagnosis(name, layout, grid, sp, y, centre,
+                          whitened_gap(y[v] - centre, sp.L, length),
                           spread_m, region_shares(y[v] - centre, layout, v), fits,
                           diagnosis, tied, sep, branch, model.solve(seed_b), chi2_nom, n)
     return diag, meas

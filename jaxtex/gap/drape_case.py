@@ -14,6 +14,7 @@ simulated node positions, m, mould frame) and ``report.png`` are written only at
 from __future__ import annotations
 
 import json
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -44,57 +45,58 @@ def load_drape_case(path):
     return case, pts
 
 
-HOLDOUT_SEEDS = (0, 1, 2)
-
-
-def holdout_entry(diag, model_main, other, *, cache_dir=None, element_m=None) -> dict:
+def holdout_entry(diag, model_main, other, *, cache_dir=None, element_m=None,
+                  ensemble_size=None) -> dict:
     """Gap on another drape case before and after the diagnosed effect, unchanged: the
-    other case's scan against the median features of its nominal drapes of
-    :data:`HOLDOUT_SEEDS`, and against those plus the effect's median shift over the
-    same members (the diagnosis' effect shift, :func:`jaxtex.gap.drape.member_shift`)."""
+    other case's scan against the median features of its own nominal ensemble, and
+    against those plus the effect's median shift over the three members nearest to that
+    scan (the diagnosis' effect shift), both as the diagnosis' gap
+    (:func:`jaxtex.gap.drape.whitened_gap` under that case's own spread)."""
     from jaxtex.gap.drape import (
         ELEMENT_M,
+        ENSEMBLE_SIZE,
+        SHIFT_MEMBERS,
         SYMMETRIC,
+        compare_nominal,
         features_with,
         member_shift,
         model_of_case,
-        nominal_grid,
-        rms_length_gap,
         rotated_state,
+        whitened_gap,
     )
-    from jaxtex.gap.drape_features import drape_features, feature_vector
-    from jaxtex.gap.scan import measure_scan
 
     case, pts = other
     model = model_of_case(case, element_m=element_m or ELEMENT_M, cache_dir=cache_dir)
-    grid, layout, st0, cloud0 = nominal_grid(model, 0)
-    meas = measure_scan(pts, cloud0, model.mold)
-    y = feature_vector(drape_features(meas.cloud, grid, model.mold))
-    feats = features_with(grid, model.mold)
-    nominal = [model.solve(s) for s in HOLDOUT_SEEDS]
-    f_nom = [None if st is None else feats(st) for st in nominal]
-    f0 = member_shift(f_nom)  # the median (NaN -> 0 where no member has a feature)
-    if f0 is None:
-        raise JaxtexError(f"{case.name}: no nominal drape converged")
+    cmp = compare_nominal(model, pts, ensemble_size=ensemble_size or ENSEMBLE_SIZE)
+    sp, v = cmp.spread, cmp.spread.valid
+    length = cmp.layout.length_mask[v]
+    Fv = cmp.members[:, v]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        centre = np.nan_to_num(np.nanmedian(Fv, axis=0))
+    r = cmp.y[v] - centre
     best = diag.best()
-    f1 = f0
+    r1 = r
     if best is not None:
+        feats = features_with(cmp.grid, model.mold)
+
+        def d2(i):
+            return float(np.sum(np.linalg.solve(sp.L, np.nan_to_num(cmp.y[v] - Fv[i])) ** 2))
+
         per = []
-        for s, st, fn in zip(HOLDOUT_SEEDS, nominal, f_nom, strict=True):
+        for i in sorted(range(len(sp.seeds)), key=d2)[:SHIFT_MEMBERS]:
+            st = model.solve(sp.seeds[i])
             if st is None:
                 continue
             st1 = (rotated_state(st, best.params["angle_deg"]) if best.effect in SYMMETRIC
-                   else model.solve(s, best.effect, best.params))
-            per.append(None if st1 is None else feats(st1) - fn)
+                   else model.solve(sp.seeds[i], best.effect, best.params))
+            per.append(None if st1 is None else feats(st1)[v] - Fv[i])
         shift = member_shift(per)
         if shift is None:
             raise JaxtexError(f"{case.name}: the drape with {best.effect} did not converge")
-        f1 = f0 + shift
-    has = np.isfinite(np.array([f for f in f_nom if f is not None])).any(axis=0)
-    ok = np.isfinite(y) & has
-    lm = layout.length_mask[ok]
-    return {"case": case.name, "gap_nominal": rms_length_gap((y - f0)[ok], lm),
-            "gap_with_effect": rms_length_gap((y - f1)[ok], lm)}
+        r1 = r - shift
+    return {"case": case.name, "gap_nominal": whitened_gap(r, sp.L, length),
+            "gap_with_effect": whitened_gap(r1, sp.L, length)}
 
 
 def run_drape_gap(case_path, out, *, holdout=(), plot: bool = True, log=None,
@@ -126,7 +128,7 @@ def run_drape_gap(case_path, out, *, holdout=(), plot: bool = True, log=None,
                         "best": "best.ply" if best is not None and best.state is not None
                         else None}
     rep["holdout"] = [holdout_entry(diag, model, o, cache_dir=cache_dir,
-                                    element_m=element_m) for o in others]
+                                    element_m=element_m, ensemble_size=K) for o in others]
     rep["measurement"] = meas.summary()
     rep["nominal_model"] = {"physics": model.physics, "element_m": model.element_m,
                             "imperfection_m": model.imperfection_m,

@@ -32,7 +32,9 @@ case's specimen, its sibling's and one more, since one specimen's shift carries 
 fold-branch change) under the diagnosis' spread: beyond the 99 % point of chi-square
 with n features (the diagnosis' rule for a nominal gap) and
 :func:`jaxtex.gap.shear.is_identifiable` with the Occam factor of the diagnosis' fit of
-that effect (the candidates' rule).
+that effect (the candidates' rule). A ``cut_rotation``'s shift is exact, from the
+generator's turned nominal drapes (the physics is equivariant, :func:`jaxtex.gap.drape.
+rotated_state`), so it is judged by the candidates' rule only.
 
 **Scores**: :func:`jaxtex.gap.selftest.score` (confusion matrix, top-1/top-2, controls
 "none", non-identifiable called "none", median shrink, holdout, one-sigma coverage) into
@@ -174,15 +176,18 @@ def planted_identifiable(diag, gen, seed, effect, params, grid_feats) -> tuple[b
     the 99 % point of chi-square with n features) and the candidates' rule
     (:func:`jaxtex.gap.shear.is_identifiable` with the Occam factor of the diagnosis' fit
     of that effect)."""
-    from jaxtex.gap.drape import member_shift
+    from jaxtex.gap.drape import SYMMETRIC, member_shift, rotated_state
     from jaxtex.gap.shear import is_identifiable
 
     if effect == "none":
         return False, 0.0
     v = diag.spread.valid
+    symmetric = effect in SYMMETRIC
     per = []
     for s in (seed, *(seed - 1000 + t for t in TRUTH_SEEDS)):
-        s0, s1 = gen.solve(s), gen.solve(s, effect, params)
+        s0 = gen.solve(s)
+        s1 = (None if s0 is None else rotated_state(s0, params["angle_deg"])) if symmetric \
+            else gen.solve(s, effect, params)
         per.append(None if s0 is None or s1 is None
                    else grid_feats(s1)[v] - grid_feats(s0)[v])
     d = member_shift(per)
@@ -192,7 +197,9 @@ def planted_identifiable(diag, gen, seed, effect, params, grid_feats) -> tuple[b
     d2 = float(w @ w)
     n = int(v.sum())
     fit = next(f for f in diag.fits if f.effect == effect)
-    beyond = d2 > n + 2.33 * math.sqrt(2.0 * n)
+    # a turn's shift is exact (the turned drapes, no fold-branch change in it), so only
+    # the candidates' rule applies to it
+    beyond = symmetric or d2 > n + 2.33 * math.sqrt(2.0 * n)
     return bool(beyond and is_identifiable(d2, fit.occam)), d2
 
 
