@@ -450,6 +450,21 @@ def member_shift(per_member: list) -> np.ndarray | None:
     return np.nan_to_num(med)
 
 
+def shift_noise(per_member: list) -> np.ndarray:
+    """The variance (v,) of :func:`member_shift`'s median as an estimate of the effect's
+    shift: the members' sample variance times pi / (2 m) (a median of m normal draws),
+    0 where fewer than two members have the feature."""
+    rows = [r for r in per_member if r is not None]
+    if len(rows) < 2:
+        return np.zeros(len(rows[0])) if rows else np.zeros(0)
+    F = np.array(rows)
+    m = np.isfinite(F).sum(axis=0)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        var = np.nanvar(F, axis=0, ddof=1)
+    return np.where(m >= 2, np.nan_to_num(var) * math.pi / (2.0 * np.maximum(m, 1)), 0.0)
+
+
 def rotated_state(state, angle_deg: float):
     """``state`` = (x, tris) turned by ``angle_deg`` about the mould axis: the drape of the
     specimen placed turned by that angle (the tools, gravity and holder are axisymmetric,
@@ -473,7 +488,11 @@ def fit_effect(name: str, model: DrapeModel, seeds: list, features_of, bases: np
     hi = np.array([PRIOR[name][k][1] - nom[k] for k in keys]) / sc
     p_nom = np.array([nom[k] for k in keys])
     solved = [(np.zeros(len(keys)), np.zeros_like(rw), None)]
+    noise = [np.zeros(len(rw))]  # the variance of each evaluation's median shift
     nsolve = 0
+    # chi2_nom carries the branch's prior cost 2 ln(K / n_b); the effect is fitted on that
+    # branch, so every fitted chi2 carries it too (else every effect gains ln(K / n_b))
+    pen = float(chi2_nom) - float(rw @ rw)
     symmetric = name in SYMMETRIC
     nominal_states = [model.solve(s) for s in seeds] if symmetric else None
 
@@ -501,6 +520,7 @@ def fit_effect(name: str, model: DrapeModel, seeds: list, features_of, bases: np
             return None
         w = np.linalg.solve(L, shift)
         solved.append((np.array(z, float), w, first))
+        noise.append(shift_noise(per))
         return w
 
     J = np.zeros((len(rw), len(keys)))
@@ -530,9 +550,9 @@ def fit_effect(name: str, model: DrapeModel, seeds: list, features_of, bases: np
         wp, wm = evaluate(zb + 0.25 / sc), evaluate(zb - 0.25 / sc)
         if wp is not None and wm is not None:
             J[:, 0] = (wp - wm) / (0.5 / sc[0])
-    chi2s = [float((rw - w) @ (rw - w)) for _, w, _ in solved]
+    chi2s = [float((rw - w) @ (rw - w)) + pen for _, w, _ in solved]
     z1 = _gn(J, rw, lo, hi)
-    pred = float((rw - J @ z1) @ (rw - J @ z1))
+    pred = float((rw - J @ z1) @ (rw - J @ z1)) + pen
     screened = 0.5 * (chi2_nom - min(chi2s)) < 1.0 and 0.5 * (chi2_nom - pred) < 1.0
     if not screened and not symmetric:
         for _ in range(iterations):
@@ -545,22 +565,35 @@ def fit_effect(name: str, model: DrapeModel, seeds: list, features_of, bases: np
             dz = z1
             J = J + np.outer(w - J @ dz, dz) / float(dz @ dz)
             z1 = _gn(J, rw, lo, hi)
-    chi2s = [float((rw - w) @ (rw - w)) for _, w, _ in solved]
-    ib = int(np.argmin(chi2s))
+    # each evaluated point judged with its median shift's own variance added to the
+    # spread, and the Gaussian likelihood's log-determinant for it: a shift that is
+    # mostly the members' fold-branch noise fits noise, and pays for it here
+    C = L @ L.T
+    _, logdet_c = np.linalg.slogdet(C)
+    crit, chi2s = [], []
+    for (_, w, _), nv in zip(solved, noise, strict=True):
+        S = C + np.diag(nv)
+        r = (y - centre) - L @ w
+        c2 = float(r @ np.linalg.solve(S, r)) + pen
+        chi2s.append(c2)
+        crit.append(c2 + float(np.linalg.slogdet(S)[1] - logdet_c))
+    ib = int(np.argmin(crit))
     zb, wb, st = solved[ib]
     shift = L @ wb
     occ = occam(name, J, lo, hi)
     chi2 = chi2s[ib]
-    evidence = 0.5 * (chi2_nom - chi2) - occ
+    evidence = 0.5 * (chi2_nom - crit[ib]) - occ
     n, k = len(rw), len(keys)
     try:
-        cov = np.linalg.inv(J.T @ J) * max(1.0, chi2 / max(1, n - k))
+        cov = np.linalg.inv(J.T @ J) * max(1.0, (chi2 - pen) / max(1, n - k))
         sd = np.sqrt(np.maximum(np.diag(cov), 0.0)) * sc
     except np.linalg.LinAlgError:
         sd = np.full(k, np.inf)
     g_nom = whitened_gap(y - centre, L, length)
     g_fit = whitened_gap(y - centre - shift, L, length)
-    moved = float(wb @ wb)
+    # the shift's own noise moves the features too (d^2 ~ its trace): not the effect
+    Linv = np.linalg.solve(L, np.eye(len(rw)))
+    moved = max(0.0, float(wb @ wb) - float(np.sum(Linv * Linv, axis=0) @ noise[ib]))
     return DrapeFit(name, params_of(zb), zb, shift, chi2, g_fit,
                     (g_nom - g_fit) / g_nom if g_nom > 0 else 0.0, float(evidence),
                     is_identifiable(moved, occ), {kk: float(sd[i]) for i, kk in
