@@ -172,11 +172,12 @@ def planted_identifiable(diag, gen, seed, effect, params, grid_feats) -> tuple[b
     ``seed`` and ``seed`` + 1000, + 2000: the case's, its sibling's and one more) of each
     one's features with minus without the effect: one specimen's shift carries its own
     fold-branch change (on a frictionless sheet, its free drift), which is not the
-    effect. Beyond the spread means both the diagnosis' rule for a nominal gap (d^2 above
-    the 99 % point of chi-square with n features) and the candidates' rule
-    (:func:`jaxtex.gap.shear.is_identifiable` with the Occam factor of the diagnosis' fit
-    of that effect)."""
-    from jaxtex.gap.drape import SYMMETRIC, member_shift, rotated_state
+    effect, and d^2 is net of the median's own noise (its variance's trace, as the
+    diagnosis counts an effect's "moved"). Beyond the spread means both the diagnosis'
+    rule for a nominal gap (d^2 above the 99 % point of chi-square with n features) and
+    the candidates' rule (:func:`jaxtex.gap.shear.is_identifiable` with the Occam factor
+    of the diagnosis' fit of that effect)."""
+    from jaxtex.gap.drape import SYMMETRIC, member_shift, rotated_state, shift_noise
     from jaxtex.gap.shear import is_identifiable
 
     if effect == "none":
@@ -193,8 +194,12 @@ def planted_identifiable(diag, gen, seed, effect, params, grid_feats) -> tuple[b
     d = member_shift(per)
     if d is None:
         return False, float("nan")
-    w = np.linalg.solve(diag.spread.L, d)
-    d2 = float(w @ w)
+    L = diag.spread.L
+    w = np.linalg.solve(L, d)
+    # net of the median's own fold-branch noise (its variance's trace under the spread),
+    # as the diagnosis counts an effect's "moved"
+    Linv = np.linalg.solve(L, np.eye(len(d)))
+    d2 = max(0.0, float(w @ w) - float(np.sum(Linv * Linv, axis=0) @ shift_noise(per)))
     n = int(v.sum())
     fit = next(f for f in diag.fits if f.effect == effect)
     # a turn's shift is exact (the turned drapes, no fold-branch change in it), so only
