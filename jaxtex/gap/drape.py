@@ -69,7 +69,8 @@ least chi2 (its gap is a real simulation, not an extrapolation).
 (:mod:`jaxtex.gap.shear`): Laplace evidence (chi2_nom - chi2_fit) / 2 - ln(V / V_post)
 with the last secant Jacobian, identifiable when the fitted shift's noise-free evidence
 exceeds 3 nats, diagnosis the best identifiable candidate above 3 nats that shrinks the
-gap, ``"none"`` when the nominal chi2 is within its 99 % point; ties within 2 nats with a
+gap, ``"none"`` when there is none (no omnibus chi2 gate: see diagnose_drape); ties
+within 2 nats with a
 separating measurement (the feature block and region where the two fitted shifts differ
 most, in spreads); one-sigma uncertainty from (J^T J)^-1 inflated by chi2_fit / (n - k).
 """
@@ -746,8 +747,12 @@ def diagnose_drape(model: DrapeModel, scan_points, *, name: str = "scan",
             f"({model.solves} solves, {model.solve_seconds:.0f} s)")
     fits.sort(key=lambda f: -f.evidence)
     n = int(v.sum())
-    beyond = chi2_nom > n + 2.33 * math.sqrt(2.0 * n)
-    ok = [f for f in fits if beyond and f.identifiable and f.evidence > EVIDENCE_THRESHOLD
+    # no omnibus gate (chi2_nom beyond its 99 % point) before the candidates: it has
+    # little power against a one-parameter effect on a few features (a planted 3.8 deg
+    # turn: d^2 = 27 on the draw-in's order-4 sine, chi2_nom 80 on 67 features against
+    # a 99 % point of 94); each candidate's evidence, with its Occam factor and its
+    # shift's noise, is the test for that effect
+    ok = [f for f in fits if f.identifiable and f.evidence > EVIDENCE_THRESHOLD
           and f.shrink > 0.0]
     diagnosis = ok[0].effect if ok else "none"
     tied, sep = [], None

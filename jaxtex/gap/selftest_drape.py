@@ -29,8 +29,9 @@ parameters, imperfection seed 2000 + case, its own scan artefacts), its ``--hold
 **Identifiable** (known to the generator): the planted effect's shift of the clean
 features (with minus without the effect, same seed, fine mesh; the median over the
 case's specimen, its sibling's and one more, since one specimen's shift carries its own
-fold-branch change) under the diagnosis' spread: beyond the 99 % point of chi-square
-with n features (the diagnosis' rule for a nominal gap) and
+fold-branch change; d^2 net of that median's own noise) under the diagnosis' spread:
+beyond the 99 % point of chi-square with n features (the diagnosis' rule for a nominal
+gap) and
 :func:`jaxtex.gap.shear.is_identifiable` with the Occam factor of the diagnosis' fit of
 that effect (the candidates' rule). A ``cut_rotation``'s shift is exact, from the
 generator's turned nominal drapes (the physics is equivariant, :func:`jaxtex.gap.drape.
