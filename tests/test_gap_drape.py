@@ -255,3 +255,52 @@ def test_a_turned_specimen_drapes_as_the_turned_nominal_drape():
     # corners by 5 mm): to within the solver's tolerance
     assert np.abs(xr - x1).max() < 1e-6
     assert np.abs(xr - x0).max() > 3e-3
+
+
+def test_gravity_switched_on_gets_the_tolerance_of_a_drape_built_with_it():
+    # the experiment physics scales force tolerances to a node's weight; a drape built
+    # weightless has the stiffness-scaled one (660 node weights here), which gravity
+    # switched on as an effect must replace, or the weight forces are not resolved
+    from jaxtex.effects.drape import Gravity
+    from jaxtex.mold import punch_die
+    from jaxtex.scenes import Process
+    from jaxtex.scenes.drape import drape_scene
+
+    fab = {"a1111": 8559.0, "a2222": 8559.0, "a1212": 311.2, "a1122": 14.2,
+           "d11": 5e-6, "d22": 5e-6, "areal_density": 0.08}
+    mold = punch_die(0.1, 0.103, 0.01, 0.05, 0.0)
+
+    def scene(g):
+        return drape_scene(fab, Process(gravity_m_per_s2=g, stroke_m=0.05), mold,
+                           side_m=0.2, element_m=0.01, physics="experiment")
+
+    off, on = scene(0.0), scene(9.81)
+    assert float(off.constants.gtol_N) > 100 * float(on.constants.gtol_N)
+    switched = Gravity(9.81).apply(off)
+    for name in ("gtol_N", "gtol_path_N"):
+        assert float(getattr(switched.constants, name)) == pytest.approx(
+            float(getattr(on.constants, name)), rel=1e-12)
+    assert float(switched.process.gravity_m_per_s2) == 9.81
+    # the seed physics keeps its stiffness-scaled tolerance whatever the weight
+    seed = drape_scene(fab, Process(stroke_m=0.05), mold, side_m=0.2, element_m=0.01)
+    assert float(Gravity(9.81).apply(seed).constants.gtol_N) == float(seed.constants.gtol_N)
+
+
+def test_the_whitened_gap_of_a_nominal_specimen_is_the_spread():
+    # E[(L^-1 r)^2] = 1 per feature when r ~ N(0, L L^T): the gap of draws from the
+    # spread itself is the spread, whatever the correlations and the units' mix
+    from jaxtex.gap.drape import spread_length_m, whitened_gap
+
+    rng = np.random.default_rng(4)
+    n = 60
+    A = rng.standard_normal((n, n)) * 2e-4
+    C = A @ A.T + np.diag(rng.uniform(1e-7, 4e-6, n))
+    L = np.linalg.cholesky(C)
+    length = np.arange(n) < 45
+    gaps = [whitened_gap(L @ rng.standard_normal(n), L, length) for _ in range(400)]
+    s = spread_length_m(L, length)
+    assert s == pytest.approx(float(np.sqrt(np.mean(np.diag(C)[length]))), rel=1e-12)
+    assert np.mean(gaps) == pytest.approx(s, rel=0.03)
+    # a residual of two spreads in every whitened direction reads as twice the spread
+    assert whitened_gap(2 * L @ np.ones(n), L, length) == pytest.approx(
+        2 * s, rel=1e-9)
