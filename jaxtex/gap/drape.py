@@ -100,7 +100,7 @@ from jaxtex.gap.drape_features import (
     mesh_cloud,
 )
 from jaxtex.gap.shear import EVIDENCE_THRESHOLD, TIE_NATS, is_identifiable, occam
-from jaxtex.metrics.outline import outline_by_azimuth
+from jaxtex.metrics.outline import outline_by_azimuth, plan_rotation_deg
 
 ELEMENT_M = 0.01
 ENSEMBLE_SIZE = 8
@@ -665,13 +665,23 @@ def compare_nominal(model: DrapeModel, scan_points, *, ensemble_size: int = ENSE
     grid, layout, st0, cloud0 = nominal_grid(model, 0)
     feats = features_with(grid, mold)
     seeds = list(range(ensemble_size))
-    members = []
+    members, turns = [], []
+    X = np.asarray(model.scene(0).mesh.X)
     for s in seeds:
         st = model.solve(s)
         members.append(feats(st) if st is not None else np.full(len(layout.block), np.nan))
+        if st is not None:
+            turns.append(plan_rotation_deg(X, st[0]))
         say(f"gap: nominal member {s + 1}/{ensemble_size} ({model.solves} solves, "
             f"{model.solve_seconds:.0f} s)")
     members = np.array(members)
+    # the drape's own turn about the mould axis: a near-zero-energy mode where friction
+    # does not hold the sheet (nominal members turned by -1.8 to 1.1 deg on the
+    # frictionless self-test setup, a generator specimen by 2.3 deg); its mean is 0 by the
+    # mould's symmetry, so its sd is the members' rms turn, heavy tail included (a
+    # robust scale would call a 2 deg free turn a 4 sd cut rotation)
+    free_turn_sd = float(np.sqrt(np.mean(np.square(turns)))) if turns else 0.0
+    say(f"gap: the nominal drapes turn freely by {free_turn_sd:.2f} deg rms about the axis")
     meas = measure_scan(scan_points, cloud0, mold)
     y = feature_vector(drape_features(meas.cloud, grid, mold))
     noise = feature_noise(meas.points, grid, mold)
@@ -682,7 +692,8 @@ def compare_nominal(model: DrapeModel, scan_points, *, ensemble_size: int = ENSE
         fp, fm = (feature_vector(drape_features(Cloud(_rotated(cloud0.points, axis, s),
                                                       cloud0.weight), grid, mold))
                   for s in (1.0, -1.0))
-        syst.append(0.5 * (fp - fm) * ROTATION_SD_DEG)
+        sd = math.hypot(ROTATION_SD_DEG, free_turn_sd) if axis == 2 else ROTATION_SD_DEG
+        syst.append(0.5 * (fp - fm) * sd)
     if not meas.applied:  # the translation the registration did not correct
         for axis in range(3):
             fp, fm = (feature_vector(drape_features(Cloud(
