@@ -219,6 +219,21 @@ def finished_rows(out) -> list:
     return rows
 
 
+def case_row(truth: dict, report: dict) -> dict:
+    """One case of the summary: what was planted and what the diagnosis said."""
+    best = next((c for c in report["candidates"] if c["effect"] == report["diagnosis"]),
+                None)
+    return {"case": report["case"], "planted": truth["effect"], "params": truth["params"],
+            "identifiable": truth["identifiable"], "shift_d2": truth.get("shift_d2"),
+            "diagnosis": report["diagnosis"],
+            "fitted": None if best is None else best["params"],
+            "uncertainty": None if best is None else best.get("uncertainty"),
+            "shrink": None if best is None else best["shrink"],
+            "evidence": None if best is None else best["evidence"],
+            "gap_nominal_m": report["gap_nominal"], "spread_m": report["spread"],
+            "holdout": report["holdout"], "seconds": truth.get("seconds")}
+
+
 def write_summary(out, rows, **extra) -> dict:
     """Score ``rows`` and write ``out/selftest.json`` and ``out/selftest.png``."""
     from jaxtex.gap.selftest import score
@@ -226,6 +241,7 @@ def write_summary(out, rows, **extra) -> dict:
     summary = score(rows, effects=EFFECTS)
     summary.update(test="drape", generator={"element_m": GEN_ELEMENT_M, "setup": SETUP},
                    **extra)
+    summary["cases"] = [case_row(t, r) for t, r in rows]
     (Path(out) / "selftest.json").write_text(json.dumps(summary, indent=1))
     if rows:
         from jaxtex.plot.gap import plot_selftest
