@@ -207,15 +207,13 @@ def test_cli_bad_drape_case_is_one_line_and_writes_nothing(tmp_path, capsys, bad
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="measured 2026-12-17: this control (generator seed "
-                   "1001) is called cut_rotation, a false positive of the drape diagnosis "
-                   "(the self-test's two controls were none); see README")
 def test_tiny_blind_drape_control_is_none_and_the_report_follows_the_spec(tmp_path):
     # a nominal specimen (no effect) drawn on a finer mesh with another imperfection seed,
-    # scanned with artefacts, against the default ensemble (8 members, seed physics, 10 mm):
-    # within the spread, so "none"; the report carries the spec's keys and files. (A
-    # planted effect is scored by the self-test, benchmarks/results/gap_selftest_drape.json;
-    # ~5 min here on a loaded CPU, hence slow.)
+    # scanned with artefacts, against the default ensemble (8 members, experiment physics,
+    # 10 mm): within the spread, so "none" (a false cut_rotation under the seed physics,
+    # 250 mm and the per-bin draw-in of 2026-12-17); the report carries the spec's keys
+    # and files. (A planted effect is scored by the self-test,
+    # benchmarks/results/gap_selftest_drape.json; ~3 min here, hence slow.)
     from jaxtex.gap import selftest_drape as sd
     from jaxtex.gap.drape_case import run_drape_gap
 
