@@ -63,7 +63,11 @@ dimensionless scale z = (p - p_nominal) / scale (box-clipped to :data:`PRIOR`) w
 Broyden updates of the sensitivity after each new evaluation, ``iterations`` per effect
 (default 2). An effect whose trial and predicted Gauss-Newton step both gain less than
 1 nat is screened out (no further solves). The fitted point is the evaluated point of
-least chi2 (its gap is a real simulation, not an extrapolation).
+least chi2 (its gap is a real simulation, not an extrapolation), each point's chi2 taken
+with its median shift's own variance (:func:`shift_noise`) added to the spread plus the
+Gaussian log-determinant that this costs, so a shift that is mostly the members'
+fold-branch noise cannot fit noise for free; an effect's "moved" d^2 is net of that
+noise's trace, and every fit carries its branch's prior cost 2 ln(K / n_b).
 
 **Evidence, identifiable, diagnosis, uncertainty**: the rules of the shear half
 (:mod:`jaxtex.gap.shear`): Laplace evidence (chi2_nom - chi2_fit) / 2 - ln(V / V_post)
