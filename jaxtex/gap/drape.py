@@ -421,12 +421,6 @@ def whitened_gap(resid: np.ndarray, L: np.ndarray, length: np.ndarray) -> float:
     return spread_length_m(L, length) * float(np.sqrt(np.mean(w * w)))
 
 
-def rms_length_gap(resid: np.ndarray, length: np.ndarray) -> float:
-    """The gap measure: rms of ``resid`` over the length (m) features ``length``."""
-    r = resid[length]
-    return float(np.sqrt(np.mean(r * r))) if r.size else 0.0
-
-
 def region_shares(resid: np.ndarray, layout: FeatureLayout, valid: np.ndarray) -> list:
     """Shares of the squared length-feature residual by region, largest first."""
     reg = np.array(layout.region)[valid]
@@ -788,14 +782,5 @@ def diagnose_drape(model: DrapeModel, scan_points, *, name: str = "scan",
     return diag, meas
 
 
-def predict_shift(model: DrapeModel, effect: str, params: dict, grid, seed: int = 0):
-    """(nominal features, with-effect features) of ``model`` at ``seed`` on ``grid``."""
-    feats = features_with(grid, model.mold)
-    s0, s1 = model.solve(seed), model.solve(seed, effect, params)
-    if s0 is None or s1 is None:
-        raise JaxtexError(f"a drape of the holdout case did not converge ({effect} {params})")
-    return feats(s0), feats(s1)
-
-
 __all__ = ["BLOCKS", "DrapeDiagnosis", "DrapeFit", "DrapeModel", "diagnose_drape",
-           "model_of_case", "predict_shift"]
+           "compare_nominal", "model_of_case", "rotated_state", "whitened_gap"]
