@@ -437,6 +437,17 @@ def _gn(Jw, rw, lo, hi):
     return np.clip(z, lo, hi)
 
 
+def nearest_members(L: np.ndarray, y: np.ndarray, F: np.ndarray, first, k: int) -> list:
+    """Indices of the ``k`` members (rows of ``F``, valid features) nearest to ``y`` in
+    the spread's metric (Cholesky factor ``L``), those of ``first`` before the others."""
+    def d2(i):
+        return float(np.sum(np.linalg.solve(L, np.nan_to_num(y - F[i])) ** 2))
+
+    first = list(first)
+    others = [i for i in range(len(F)) if i not in first]
+    return (sorted(first, key=d2) + sorted(others, key=d2))[:k]
+
+
 def member_shift(per_member: list) -> np.ndarray | None:
     """The median over members of their feature shifts (a list of (v,) arrays, NaN where
     a member lacks a feature); None when no member solved."""
@@ -734,13 +745,9 @@ def diagnose_drape(model: DrapeModel, scan_points, *, name: str = "scan",
             best_b = (chi, lab, idx, c)
     chi2_nom, lab, idx, centre = best_b
 
-    def d2(i):
-        return float(np.sum(np.linalg.solve(sp.L, np.nan_to_num(y[v] - Fv[i])) ** 2))
-
     # the branch's members nearest first, then the nearest others: a median over three
     # outvotes one member whose fold branch changes with the effect
-    others = [i for i in range(len(seeds)) if i not in idx]
-    nearest = (sorted(idx, key=d2) + sorted(others, key=d2))[:shift_members]
+    nearest = nearest_members(sp.L, y[v], Fv, idx, shift_members)
     seed_b = seeds[nearest[0]]
     shift_seeds = [seeds[i] for i in nearest]
     rw = np.linalg.solve(sp.L, np.nan_to_num(y[v] - centre))

@@ -14,10 +14,7 @@ simulated node positions, m, mould frame) and ``report.png`` are written only at
 from __future__ import annotations
 
 import json
-import warnings
 from pathlib import Path
-
-import numpy as np
 
 from jaxtex.errors import JaxtexError
 
@@ -61,6 +58,7 @@ def holdout_entry(diag, model_main, other, *, cache_dir=None, element_m=None,
         features_with,
         member_shift,
         model_of_case,
+        nearest_members,
         rotated_state,
         whitened_gap,
     )
@@ -71,20 +69,15 @@ def holdout_entry(diag, model_main, other, *, cache_dir=None, element_m=None,
     sp, v = cmp.spread, cmp.spread.valid
     length = cmp.layout.length_mask[v]
     Fv = cmp.members[:, v]
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", RuntimeWarning)
-        centre = np.nan_to_num(np.nanmedian(Fv, axis=0))
+    centre = member_shift(list(Fv))  # the members' median, 0 where none has a feature
     r = cmp.y[v] - centre
     best = diag.best()
     r1 = r
     if best is not None:
         feats = features_with(cmp.grid, model.mold)
 
-        def d2(i):
-            return float(np.sum(np.linalg.solve(sp.L, np.nan_to_num(cmp.y[v] - Fv[i])) ** 2))
-
         per = []
-        for i in sorted(range(len(sp.seeds)), key=d2)[:SHIFT_MEMBERS]:
+        for i in nearest_members(sp.L, cmp.y[v], Fv, (), SHIFT_MEMBERS):
             st = model.solve(sp.seeds[i])
             if st is None:
                 continue

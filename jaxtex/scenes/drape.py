@@ -158,6 +158,8 @@ class DrapeScene(eqx.Module):
 #: Shortest wavelength of the imperfection field (m): a property of the specimen, the
 #: same for every mesh (4 elements of the 10 mm mesh).
 IMPERFECTION_MIN_WAVELENGTH_M = 0.04
+#: Force tolerance of a drape with self-weight, as a fraction of one node's weight.
+WEIGHT_RTOL = 1e-2
 
 
 def imperfection_field(X, amplitude_m: float, seed: int, n_modes: int = 24,
@@ -276,7 +278,7 @@ def drape_scene(
     constants: SolverConstants | None = None,
     shear_law="preset",
     physics="seed",
-    weight_rtol: float = 1e-2,
+    weight_rtol: float = WEIGHT_RTOL,
     weight_tolerance: bool | None = None,
     settle: bool | None = None,
     relax: bool | None = None,
@@ -445,7 +447,7 @@ def node_weight_N(tri_area_m2, areal_density, g) -> Float[Array, ""]:
         areal_density)) / 3.0 * g)
 
 
-def with_gravity(scene: DrapeScene, g, weight_rtol: float = 1e-2) -> DrapeScene:
+def with_gravity(scene: DrapeScene, g, weight_rtol: float = WEIGHT_RTOL) -> DrapeScene:
     """``scene`` with self-weight ``g`` (m/s^2). In a physics preset whose force
     tolerances follow the node weight ("experiment"), a scene built without gravity has
     the stiffness-scaled tolerance, far above the weight forces (660 node weights for
