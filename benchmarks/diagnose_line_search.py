@@ -99,6 +99,9 @@ def main(argv=None) -> int:
                         for i, n in enumerate(names)}
         excess = {n: v["actual_J"] - v["model_J"] for n, v in row["full"].items()}
         row["worst_term_full"] = max(excess, key=excess.get)
+        # each term's excess over its model, in units of the step's summed modelled change
+        scale = sum(abs(v["model_J"]) for v in row["full"].values()) or 1.0
+        row["excess_full_rel"] = {n: e / scale for n, e in excess.items()}
         rows.append(row)
         w = row["worst_term_full"]
         print(f"it {k + 1:4d} alpha {al:<6g} |dx| {row['max_dx_m']:.1e} m  worst at alpha 1: "
@@ -112,6 +115,8 @@ def main(argv=None) -> int:
         iterations_alpha_below_1=int(sum(v < 1.0 for v in alphas)),
         sampled=len(rows), sampled_halved=len(halved),
         halved_worst_terms=sorted({r["worst_term_full"] for r in halved}),
+        max_abs_excess_rel={n: max(abs(r["excess_full_rel"][n]) for r in rows)
+                            for n in names},
         loadavg=os.getloadavg(), rows=rows)
     with open(OUT, "w") as fh:
         json.dump(doc, fh, indent=1)
