@@ -227,6 +227,19 @@ def finished_case(folder: Path) -> tuple[dict, dict] | None:
     return None
 
 
+def pending_cases(out: Path, n: int, rows: list):
+    """(i, folder, truth path, report path) of the first ``n`` self-test cases under
+    ``out`` that are still to run; finished ones are appended to ``rows`` and skipped
+    (a resumed self-test)."""
+    for i in range(n):
+        folder = Path(out) / "cases" / f"case_{i:03d}"
+        done = finished_case(folder)
+        if done is not None:
+            rows.append(done)
+            continue
+        yield i, folder, folder / "truth.json", folder / "report.json"
+
+
 def selftest(out, *, n: int = 60, seed: int = 0, log=None) -> dict:
     """Generate ``n`` cases (and their holdout siblings) under ``out``, diagnose each
     blind with :func:`jaxtex.gap.case.run_gap`, score, write ``out/selftest.json`` and
@@ -239,13 +252,7 @@ def selftest(out, *, n: int = 60, seed: int = 0, log=None) -> dict:
     out = Path(out)
     rows = []
     t_all = time.perf_counter()
-    for i in range(n):
-        folder = out / "cases" / f"case_{i:03d}"
-        done = finished_case(folder)
-        if done is not None:
-            rows.append(done)
-            continue
-        truth_p, rep_p = folder / "truth.json", folder / "report.json"
+    for i, folder, truth_p, rep_p in pending_cases(out, n, rows):
         rng = np.random.default_rng([seed, i])
         effect = EFFECTS[i % len(EFFECTS)]
         spec = draw_case(rng, effect)

@@ -258,20 +258,14 @@ def selftest_drape(out, *, n: int = 12, seed: int = 0, log=None, ensemble_size=N
 
     from jaxtex.gap.drape import features_with
     from jaxtex.gap.drape_case import run_drape_gap
-    from jaxtex.gap.selftest import finished_case
+    from jaxtex.gap.selftest import pending_cases
     say = log or (lambda s: None)
     out = Path(out)
     cache = str(out / "cache")
     gen = generator_model(cache_dir=cache)
     rows = []
     t_all = time.perf_counter()
-    for i in range(n):
-        folder = out / "cases" / f"case_{i:03d}"
-        done = finished_case(folder)
-        if done is not None:
-            rows.append(done)
-            continue
-        truth_p, rep_p = folder / "truth.json", folder / "report.json"
+    for i, folder, truth_p, rep_p in pending_cases(out, n, rows):
         if not _lock(folder):
             say(f"selftest {i + 1}/{n}: running in another process, skipped")
             continue
