@@ -39,6 +39,8 @@ def main(argv=None):
     ap.add_argument("--n", type=int, default=200)
     ap.add_argument("--work", default=None, help="scratch folder (default: a temp dir)")
     ap.add_argument("--test", choices=["shear_frame", "drape"], default="shear_frame")
+    ap.add_argument("--workers", type=int, default=1,
+                    help="drape: independent solves in N single-threaded processes")
     ap.add_argument("--score-only", action="store_true",
                     help="drape: score the finished cases in --work, run nothing")
     args = ap.parse_args(argv)
@@ -94,7 +96,8 @@ def drape(args):
 
         s = write_summary(work, finished_rows(work), n_requested=n)
     else:
-        s = selftest_drape(work, n=n, seed=0, log=lambda m: print(m, flush=True))
+        s = selftest_drape(work, n=n, seed=0, log=lambda m: print(m, flush=True),
+                           workers=args.workers)
     s.update(wall_seconds_this_run=time.perf_counter() - t0, cpu_count=os.cpu_count(),
              ensemble_size=gd.ENSEMBLE_SIZE, element_m=gd.ELEMENT_M,
              generator_element_m=GEN_ELEMENT_M, physics=gd.PHYSICS,

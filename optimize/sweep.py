@@ -63,16 +63,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-# Nothing here imports JAX at module level: a worker process sets its threading
-# environment (SINGLE_THREAD_ENV) before JAX starts its backend.
+# Nothing here starts JAX's backend at import (jaxtex.parallel imports JAX and sets its
+# config only): a worker process sets its threading environment (SINGLE_THREAD_ENV) first.
+from jaxtex.parallel import SINGLE_THREAD_ENV, single_threaded  # noqa: F401  (re-exported)
 
-#: environment of a worker: XLA's CPU backend and the BLAS/OpenMP libraries on one thread
-SINGLE_THREAD_ENV = {
-    "XLA_FLAGS": "--xla_cpu_multi_thread_eigen=false intra_op_parallelism_threads=1",
-    "OMP_NUM_THREADS": "1",
-    "OPENBLAS_NUM_THREADS": "1",
-    "MKL_NUM_THREADS": "1",
-}
 #: summary keys that are wall-clock times (differ between identical runs)
 TIMING_KEYS = ("seconds", "compile_seconds", "solve_seconds", "worker_seconds")
 #: drape options the sweep sets itself
@@ -309,22 +303,6 @@ def check_point(argv: Sequence[str], label: str = "point"):
 
 
 # ============================================================ the worker
-
-
-def single_threaded() -> dict:
-    """Set :data:`SINGLE_THREAD_ENV` in this process (effective while JAX's backend has
-    not started; a worker's initializer and every task call it) and limit the IPC
-    Toolkit's TBB pool (self-contact: broad phase, CCD, barrier assembly) to one thread.
-    Returns the XLA flags."""
-    for k, v in SINGLE_THREAD_ENV.items():
-        os.environ[k] = v
-    try:
-        import ipctk
-    except ImportError:
-        pass
-    else:
-        ipctk.set_num_threads(1)
-    return {"XLA_FLAGS": os.environ["XLA_FLAGS"]}
 
 
 def write_json_atomic(path: Path, obj: Any) -> None:

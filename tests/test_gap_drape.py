@@ -206,6 +206,14 @@ def test_cli_bad_drape_case_is_one_line_and_writes_nothing(tmp_path, capsys, bad
     assert not (tmp_path / "o").exists()
 
 
+@pytest.mark.parametrize("cmd", [["gap", "case"], ["gap-selftest", "--test", "drape"]])
+def test_cli_workers_below_one_is_one_line(tmp_path, capsys, cmd):
+    rc = main([*cmd, "--workers", "0", "--out", str(tmp_path / "o")])
+    err = capsys.readouterr().err
+    assert rc == 2 and err.count("\n") == 1 and "--workers must be >= 1, got 0" in err
+    assert not (tmp_path / "o").exists()
+
+
 @pytest.mark.slow
 def test_tiny_blind_drape_control_is_none_and_the_report_follows_the_spec(tmp_path):
     # a nominal specimen (no effect) drawn on a finer mesh with another imperfection seed,
@@ -302,3 +310,32 @@ def test_the_whitened_gap_of_a_nominal_specimen_is_the_spread():
     # a residual of two spreads in every whitened direction reads as twice the spread
     assert whitened_gap(2 * L @ np.ones(n), L, length) == pytest.approx(
         2 * s, rel=1e-9)
+
+
+def test_prefetched_solves_on_two_processes_are_the_serial_solves(tmp_path):
+    # DrapeModel.prefetch solves the independent drapes of a diagnosis (its nominal
+    # ensemble, an effect's trial values) in single-threaded worker processes; what
+    # solve() returns afterwards must be what the serial solve gives, and on disk
+    from jaxtex.gap.drape import DrapeModel
+
+    fab = {"a1111": 8559.0, "a2222": 8559.0, "a1212": 311.2, "a1122": 14.2,
+           "d11": 5e-6, "d22": 5e-6, "areal_density": 0.08}
+    kw = dict(fabric=fab, mold_dims=(0.03, 0.031, 0.003, 0.01, 0.0), side_m=0.048,
+              element_m=0.003, gravity=9.81, physics="experiment", n_steps=2)
+    # the last job is the nominal seed 0 again (an effect at its nominal value)
+    jobs = [(0, None, None), (1, "tool_friction", {"mu": 0.3}),
+            (0, "tool_friction", {"mu": 0.0})]
+    par = DrapeModel(**kw, cache_dir=str(tmp_path / "cache"), workers=2)
+    par.prefetch(jobs)
+    assert par.solves == 2 and len(list((tmp_path / "cache").glob("*.npz"))) == 2
+    ser = DrapeModel(**kw)
+    for job in jobs[:2]:
+        xp, tp = par.solve(*job)
+        xs, ts = ser.solve(*job)
+        assert np.array_equal(tp, ts)
+        assert np.abs(xp - xs).max() < 1e-9
+    assert par.solves == 2  # solve() found every prefetched drape
+    assert par.solve(*jobs[2]) is par.solve(*jobs[0])
+    one = DrapeModel(**kw, workers=1)
+    one.prefetch(jobs)
+    assert one.solves == 0  # one worker: solved on demand, not ahead

@@ -29,6 +29,9 @@ def register(subparsers) -> None:
     p.add_argument("--out", required=True, metavar="report.json", help="report file")
     p.add_argument("--no-plot", action="store_true", help="no report.png")
     p.add_argument("--quiet", action="store_true", help="no progress on stderr")
+    p.add_argument("--workers", type=int, default=1, metavar="N",
+                   help="drape cases: solve independent drapes (the nominal ensemble, "
+                        "trial values) in N single-threaded processes (default 1)")
     p.set_defaults(func=run)
 
     s = subparsers.add_parser("gap-selftest", help="the diagnosis on cases with a hidden "
@@ -42,6 +45,8 @@ def register(subparsers) -> None:
     s.add_argument("--seed", type=int, default=0, help="generator seed (default 0)")
     s.add_argument("--out", required=True, metavar="DIR", help="output folder")
     s.add_argument("--quiet", action="store_true", help="no progress on stderr")
+    s.add_argument("--workers", type=int, default=1, metavar="N",
+                   help="drape test: independent drapes in N single-threaded processes")
     s.set_defaults(func=run_selftest)
 
 
@@ -50,11 +55,19 @@ def _log(args):
                                                                flush=True))
 
 
+def _workers(args) -> int:
+    from jaxtex.errors import JaxtexError
+
+    if args.workers < 1:
+        raise JaxtexError(f"--workers must be >= 1, got {args.workers}")
+    return args.workers
+
+
 def run(args) -> int:
     from jaxtex.gap.case import run_gap
 
     rep = run_gap(args.case, args.out, holdout=args.holdout, plot=not args.no_plot,
-                  log=_log(args))
+                  log=_log(args), workers=_workers(args))
     print(f"{rep['case']}: gap {rep['gap_nominal']:.4g} (spread {rep['spread']:.3g}); "
           f"diagnosis {rep['diagnosis']}")
     return 0
@@ -70,7 +83,8 @@ def run_selftest(args) -> int:
     if args.test == "drape":
         from jaxtex.gap.selftest_drape import selftest_drape
 
-        summary = selftest_drape(args.out, n=n, seed=args.seed, log=_log(args))
+        summary = selftest_drape(args.out, n=n, seed=args.seed, log=_log(args),
+                                 workers=_workers(args))
     else:
         summary = selftest(args.out, n=n, seed=args.seed, log=_log(args))
     print(f"self-test: {summary['n_cases']} cases; top-1 {summary['top1_identifiable']}, "

@@ -110,7 +110,8 @@ def json_safe(obj):
     return obj
 
 
-def run_gap(case_path, out, *, holdout=(), plot: bool = True, log=None) -> dict:
+def run_gap(case_path, out, *, holdout=(), plot: bool = True, log=None,
+            workers: int = 1) -> dict:
     """Diagnose one case and write ``out`` (report.json), ``nominal.csv``, ``best.csv``
     and ``report.png`` beside it (drape cases: :func:`jaxtex.gap.drape_case.
     run_drape_gap`, PLY files). Returns the report dict."""
@@ -120,7 +121,8 @@ def run_gap(case_path, out, *, holdout=(), plot: bool = True, log=None) -> dict:
     if read_case(case_path).test == "drape":
         from jaxtex.gap.drape_case import run_drape_gap
 
-        return run_drape_gap(case_path, out, holdout=holdout, plot=plot, log=log)[0]
+        return run_drape_gap(case_path, out, holdout=holdout, plot=plot, log=log,
+                             workers=workers)[0]
     say = log or (lambda s: None)
     out = Path(out)
     case, scene, data = load_shear_case(case_path)

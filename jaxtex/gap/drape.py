@@ -151,6 +151,7 @@ class DrapeModel:
     mesh_pattern: str = "diagonal"
     shear_law_preset: str | None = None  # [fabric] preset: that sample's unit-cell law
     cache_dir: str | None = None
+    workers: int = 1  # processes for independent solves (:meth:`prefetch`)
     solves: int = 0
     solve_seconds: float = 0.0
 
@@ -204,31 +205,50 @@ class DrapeModel:
 
     def key(self, seed, effect, params) -> str:
         d = dataclasses.asdict(self)
-        for k in ("cache_dir", "solves", "solve_seconds"):
+        for k in ("cache_dir", "workers", "solves", "solve_seconds"):
             d.pop(k)
         d.update(seed=int(seed), effect=effect,
                  params={k: round(float(v), 12) for k, v in (params or {}).items()})
         return hashlib.sha1(json.dumps(d, sort_keys=True, default=float).encode()
                             ).hexdigest()[:20]
 
-    def solve(self, seed: int, effect: str | None = None, params: dict | None = None):
-        """(final state (n, 3) m, triangles (t, 3)) or None if the solve failed."""
+    def _job(self, seed, effect, params):
+        """(key, seed, effect, params) with an effect at its nominal value dropped."""
+        if effect is not None and all(abs(float(params[k]) - v) < 1e-15 for k, v in
+                                      self.nominal_params(effect).items()):
+            effect, params = None, None
+        return self.key(seed, effect, params), int(seed), effect, params
+
+    def _cached(self, k):
+        """(True, result) of a memoised or disk-cached solve, else (False, None)."""
+        if k in self._memo:
+            return True, self._memo[k]
+        path = Path(self.cache_dir) / f"{k}.npz" if self.cache_dir else None
+        if path is not None and path.is_file():
+            z = np.load(path)
+            self._memo[k] = None if z["x"].size == 0 else (z["x"], z["tris"])
+            return True, self._memo[k]
+        return False, None
+
+    def _store(self, k, out, seconds: float):
+        self.solves += 1
+        self.solve_seconds += seconds
+        self._memo[k] = out
+        if self.cache_dir:
+            path = Path(self.cache_dir) / f"{k}.npz"
+            path.parent.mkdir(parents=True, exist_ok=True)
+            tmp = path.with_suffix(".tmp.npz")
+            np.savez(tmp, x=np.zeros(0) if out is None else out[0],
+                     tris=np.zeros(0, int) if out is None else out[1])
+            tmp.replace(path)
+
+    def compute(self, seed: int, effect: str | None, params: dict | None):
+        """(final state, triangles) or None, and the seconds it took: one drape solve,
+        not memoised (what a worker process runs)."""
         import time
 
         from jaxtex.scenes.drape import DrapeOptions, solve_drape
 
-        if effect is not None and all(abs(float(params[k]) - v) < 1e-15 for k, v in
-                                      self.nominal_params(effect).items()):
-            effect, params = None, None
-        k = self.key(seed, effect, params)
-        if k in self._memo:
-            return self._memo[k]
-        path = Path(self.cache_dir) / f"{k}.npz" if self.cache_dir else None
-        if path is not None and path.is_file():
-            z = np.load(path)
-            out = None if z["x"].size == 0 else (z["x"], z["tris"])
-            self._memo[k] = out
-            return out
         t0 = time.perf_counter()
         sc = self.scene(seed, effect, params)
         try:
@@ -236,21 +256,50 @@ class DrapeModel:
             out = (np.asarray(res.final), np.asarray(sc.mesh.tris)) if res.completed else None
         except JaxtexError:
             out = None
-        self.solves += 1
-        self.solve_seconds += time.perf_counter() - t0
-        self._memo[k] = out
-        if path is not None:
-            path.parent.mkdir(parents=True, exist_ok=True)
-            tmp = path.with_suffix(".tmp.npz")
-            np.savez(tmp, x=np.zeros(0) if out is None else out[0],
-                     tris=np.zeros(0, int) if out is None else out[1])
-            tmp.replace(path)
+        return out, time.perf_counter() - t0
+
+    def solve(self, seed: int, effect: str | None = None, params: dict | None = None):
+        """(final state (n, 3) m, triangles (t, 3)) or None if the solve failed."""
+        k, seed, effect, params = self._job(seed, effect, params)
+        hit, out = self._cached(k)
+        if not hit:
+            out, sec = self.compute(seed, effect, params)
+            self._store(k, out, sec)
         return out
 
+    def prefetch(self, jobs) -> None:
+        """Solve the (seed, effect, params) ``jobs`` that are not memoised or cached yet
+        on :attr:`workers` single-threaded processes (:mod:`jaxtex.parallel`), so that the
+        :meth:`solve` calls that follow find them; nothing with one worker. The solves
+        are those of :meth:`solve`, on one thread each."""
+        if self.workers <= 1:
+            return
+        todo = {}
+        for job in jobs:
+            k, seed, effect, params = self._job(*job)
+            if k not in todo and not self._cached(k)[0]:
+                todo[k] = (seed, effect, params)
+        if len(todo) < 2:
+            return
+        from jaxtex.parallel import process_map
 
-def model_of_case(case, *, element_m: float = ELEMENT_M, cache_dir=None) -> DrapeModel:
+        worker = dataclasses.replace(self, cache_dir=None, workers=1)
+        tasks = [(worker, *job) for job in todo.values()]
+        for k, (out, sec) in zip(todo, process_map(_compute, tasks, self.workers),
+                                 strict=True):
+            self._store(k, out, sec)
+
+
+def _compute(model: DrapeModel, seed, effect, params):
+    """:meth:`DrapeModel.compute` in a worker process."""
+    return model.compute(seed, effect, params)
+
+
+def model_of_case(case, *, element_m: float = ELEMENT_M, cache_dir=None,
+                  workers: int = 1) -> DrapeModel:
     """The nominal :class:`DrapeModel` of a drape case (:class:`~jaxtex.io.case.
-    MeasurementCase`); the element is capped at punch_radius / 10."""
+    MeasurementCase`); the element is capped at punch_radius / 10; ``workers`` processes
+    for its independent solves."""
     m = case.mold
     return DrapeModel(fabric=case.fabric.as_dict(),
                       mold_dims=(m.punch_radius, m.die_radius, m.die_fillet, m.stroke,
@@ -258,7 +307,8 @@ def model_of_case(case, *, element_m: float = ELEMENT_M, cache_dir=None) -> Drap
                       side_m=case.side, cut_angle_deg=case.cut_angle_deg,
                       gravity=case.process.gravity, tool_friction=case.process.tool_friction,
                       shear_law_preset=case.fabric.preset,
-                      element_m=min(element_m, m.punch_radius / 10.0), cache_dir=cache_dir)
+                      element_m=min(element_m, m.punch_radius / 10.0), cache_dir=cache_dir,
+                      workers=int(workers))
 
 
 # ----------------------------------------------------------------- spread
@@ -512,6 +562,8 @@ def fit_effect(name: str, model: DrapeModel, seeds: list, features_of, bases: np
     def evaluate(z):
         nonlocal nsolve
         p = params_of(z)
+        if not symmetric:
+            model.prefetch([(s, name, p) for s in seeds])
         per, first = [], None
         for j, s in enumerate(seeds):
             if symmetric:
@@ -535,13 +587,19 @@ def fit_effect(name: str, model: DrapeModel, seeds: list, features_of, bases: np
 
     J = np.zeros((len(rw), len(keys)))
     trial_moved = 0.0
+    trials = []  # (parameter index, z) of every trial value
     for i, k in enumerate(keys):
-        best_t = None
         for tv in TRIAL[name][k]:
             if name == "gravity" and nom[k] > 5.0:
                 tv = -nom[k]  # a case that states gravity: the trial is without it
             zt = np.zeros(len(keys))
             zt[i] = np.clip(tv / sc[i], lo[i], hi[i])
+            trials.append((i, zt))
+    if not symmetric:  # all trial solves at once, on the model's worker processes
+        model.prefetch([(s, name, params_of(zt)) for _, zt in trials for s in seeds])
+    for i in range(len(keys)):
+        best_t = None
+        for _, zt in (t for t in trials if t[0] == i):
             w = evaluate(zt)
             if w is None:
                 continue
@@ -676,6 +734,7 @@ def compare_nominal(model: DrapeModel, scan_points, *, ensemble_size: int = ENSE
     seeds = list(range(ensemble_size))
     members, turns = [], []
     X = np.asarray(model.scene(0).mesh.X)
+    model.prefetch([(s, None, None) for s in seeds])
     for s in seeds:
         st = model.solve(s)
         members.append(feats(st) if st is not None else np.full(len(layout.block), np.nan))

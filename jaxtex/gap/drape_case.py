@@ -43,7 +43,7 @@ def load_drape_case(path):
 
 
 def holdout_entry(diag, model_main, other, *, cache_dir=None, element_m=None,
-                  ensemble_size=None) -> dict:
+                  ensemble_size=None, workers: int = 1) -> dict:
     """Gap on another drape case before and after the diagnosed effect, unchanged: the
     other case's scan against the median features of its own nominal ensemble, and
     against those plus the effect's median shift over the three members nearest to that
@@ -64,7 +64,8 @@ def holdout_entry(diag, model_main, other, *, cache_dir=None, element_m=None,
     )
 
     case, pts = other
-    model = model_of_case(case, element_m=element_m or ELEMENT_M, cache_dir=cache_dir)
+    model = model_of_case(case, element_m=element_m or ELEMENT_M, cache_dir=cache_dir,
+                          workers=workers)
     cmp = compare_nominal(model, pts, ensemble_size=ensemble_size or ENSEMBLE_SIZE)
     sp, v = cmp.spread, cmp.spread.valid
     length = cmp.layout.length_mask[v]
@@ -94,7 +95,7 @@ def holdout_entry(diag, model_main, other, *, cache_dir=None, element_m=None,
 
 def run_drape_gap(case_path, out, *, holdout=(), plot: bool = True, log=None,
                   cache_dir=None, ensemble_size=None, iterations: int = 2,
-                  element_m=None, effects=None) -> tuple[dict, object]:
+                  element_m=None, effects=None, workers: int = 1) -> tuple[dict, object]:
     """Diagnose one drape case and write ``out`` (report.json), nominal.ply, best.ply and
     report.png beside it. ``effects``: the effect names to try (default every drape
     effect of the spec). Returns (report dict, diagnosis)."""
@@ -109,7 +110,8 @@ def run_drape_gap(case_path, out, *, holdout=(), plot: bool = True, log=None,
     t0 = time.perf_counter()
     case, pts = load_drape_case(case_path)
     others = [load_drape_case(h) for h in holdout]  # every input validated before work
-    model = model_of_case(case, element_m=element_m or ELEMENT_M, cache_dir=cache_dir)
+    model = model_of_case(case, element_m=element_m or ELEMENT_M, cache_dir=cache_dir,
+                          workers=workers)
     say(f"gap: {case.name}: drape scan of {len(pts)} points")
     K = ensemble_size or ENSEMBLE_SIZE
     diag, meas = diagnose_drape(model, pts, name=case.name, ensemble_size=K,
@@ -121,7 +123,8 @@ def run_drape_gap(case_path, out, *, holdout=(), plot: bool = True, log=None,
                         "best": "best.ply" if best is not None and best.state is not None
                         else None}
     rep["holdout"] = [holdout_entry(diag, model, o, cache_dir=cache_dir,
-                                    element_m=element_m, ensemble_size=K) for o in others]
+                                    element_m=element_m, ensemble_size=K, workers=workers)
+                       for o in others]
     rep["measurement"] = meas.summary()
     rep["nominal_model"] = {"physics": model.physics, "element_m": model.element_m,
                             "imperfection_m": model.imperfection_m,

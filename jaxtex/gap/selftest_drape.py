@@ -82,7 +82,7 @@ def draw_effect(rng: np.random.Generator, effect: str) -> dict:
     return {}
 
 
-def generator_model(cache_dir=None):
+def generator_model(cache_dir=None, workers: int = 1):
     """The generator's drape model (finer mesh, other element size)."""
     from jaxtex.gap.drape import DrapeModel
 
@@ -92,7 +92,7 @@ def generator_model(cache_dir=None):
     return DrapeModel(fabric=fab, mold_dims=(m["punch_radius"], m["die_radius"],
                                              m["die_fillet"], m["stroke"], 0.0),
                       side_m=SETUP["side"], cut_angle_deg=SETUP["cut_angle_deg"],
-                      element_m=GEN_ELEMENT_M, cache_dir=cache_dir)
+                      element_m=GEN_ELEMENT_M, cache_dir=cache_dir, workers=int(workers))
 
 
 def synth_scan(state, rng: np.random.Generator) -> np.ndarray:
@@ -186,7 +186,10 @@ def planted_identifiable(diag, gen, seed, effect, params, grid_feats) -> tuple[b
     v = diag.spread.valid
     symmetric = effect in SYMMETRIC
     per = []
-    for s in (seed, *(seed - 1000 + t for t in TRUTH_SEEDS)):
+    seeds = (seed, *(seed - 1000 + t for t in TRUTH_SEEDS))
+    gen.prefetch([(s, None, None) for s in seeds]
+                 + ([] if symmetric else [(s, effect, params) for s in seeds]))
+    for s in seeds:
         s0 = gen.solve(s)
         s1 = (None if s0 is None else rotated_state(s0, params["angle_deg"])) if symmetric \
             else gen.solve(s, effect, params)
@@ -251,9 +254,11 @@ def write_summary(out, rows, **extra) -> dict:
 
 
 def selftest_drape(out, *, n: int = 12, seed: int = 0, log=None, ensemble_size=None,
-                   iterations: int = 2) -> dict:
+                   iterations: int = 2, workers: int = 1) -> dict:
     """Generate ``n`` drape cases and siblings under ``out``, diagnose each blind, score,
-    write ``out/selftest.json`` and ``out/selftest.png``. Returns the summary."""
+    write ``out/selftest.json`` and ``out/selftest.png``. Returns the summary.
+    ``workers``: processes for independent drape solves (:meth:`jaxtex.gap.drape.
+    DrapeModel.prefetch`)."""
     import time
 
     from jaxtex.gap.drape import features_with
@@ -262,7 +267,7 @@ def selftest_drape(out, *, n: int = 12, seed: int = 0, log=None, ensemble_size=N
     say = log or (lambda s: None)
     out = Path(out)
     cache = str(out / "cache")
-    gen = generator_model(cache_dir=cache)
+    gen = generator_model(cache_dir=cache, workers=workers)
     rows = []
     t_all = time.perf_counter()
     for i, folder, truth_p, rep_p in pending_cases(out, n, rows):
@@ -273,6 +278,8 @@ def selftest_drape(out, *, n: int = 12, seed: int = 0, log=None, ensemble_size=N
         effect = EFFECTS[i % len(EFFECTS)]
         params = draw_effect(rng, effect)
         g_seed = 1000 + i
+        gen.prefetch([(s_, effect if params else None, params or None)
+                      for s_ in (g_seed, 2000 + i)])
         st = gen.solve(g_seed, effect if params else None, params or None)
         sib = gen.solve(2000 + i, effect if params else None, params or None)
         if st is None or sib is None:
@@ -283,7 +290,8 @@ def selftest_drape(out, *, n: int = 12, seed: int = 0, log=None, ensemble_size=N
         t0 = time.perf_counter()
         rep, diag = run_drape_gap(folder / "main", rep_p, holdout=[folder / "sibling"],
                                   plot=True, log=say, cache_dir=cache,
-                                  ensemble_size=ensemble_size, iterations=iterations)
+                                  ensemble_size=ensemble_size, iterations=iterations,
+                                  workers=workers)
         truth = {"effect": effect, "params": params, "generator_seed": g_seed,
                  "generator_element_m": GEN_ELEMENT_M, "seconds": time.perf_counter() - t0}
         truth["identifiable"], truth["shift_d2"] = planted_identifiable(
