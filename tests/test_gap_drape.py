@@ -339,3 +339,19 @@ def test_prefetched_solves_on_two_processes_are_the_serial_solves(tmp_path):
     one = DrapeModel(**kw, workers=1)
     one.prefetch(jobs)
     assert one.solves == 0  # one worker: solved on demand, not ahead
+
+
+def test_a_prefetch_whose_workers_fail_leaves_the_error_to_the_serial_solve():
+    # a worker that raises (here: an element too coarse for the punch) must not crash the
+    # diagnosis inside the process pool; the serial solve then reports it in one line
+    from jaxtex.errors import JaxtexError
+    from jaxtex.gap.drape import DrapeModel
+
+    fab = {"a1111": 8559.0, "a2222": 8559.0, "a1212": 311.2, "a1122": 14.2,
+           "d11": 5e-6, "d22": 5e-6, "areal_density": 0.08}
+    bad = DrapeModel(fabric=fab, mold_dims=(0.03, 0.031, 0.003, 0.01, 0.0), side_m=0.048,
+                     element_m=0.006, workers=2)
+    bad.prefetch([(0, None, None), (1, None, None)])
+    assert bad.solves == 0
+    with pytest.raises(JaxtexError, match="element_m must be <="):
+        bad.solve(0)

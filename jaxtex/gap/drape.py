@@ -285,9 +285,14 @@ class DrapeModel:
 
         worker = dataclasses.replace(self, cache_dir=None, workers=1)
         tasks = [(worker, *job) for job in todo.values()]
-        for k, (out, sec) in zip(todo, process_map(_compute, tasks, self.workers),
-                                 strict=True):
-            self._store(k, out, sec)
+        try:
+            for k, (out, sec) in zip(todo, process_map(_compute, tasks, self.workers),
+                                     strict=False):
+                self._store(k, out, sec)
+        except Exception:  # noqa: BLE001
+            # a worker that raised or died: what it did not return is solved on demand by
+            # solve() in this process, where an error is reported as it would be serially
+            pass
 
 
 def _compute(model: DrapeModel, seed, effect, params):
