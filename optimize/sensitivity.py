@@ -75,7 +75,8 @@ def sensitivity_study(fabric: Any, factors: Sequence[float] | np.ndarray | None 
 
     Returns:
         ``{"factors": array (n,), "reference": {entry: float}, "parameters":
-        {parameter: {"a1111_N_per_m": array (n,), ...}}}`` with numpy float64 arrays.
+        {parameter: {"a1111_N_per_m": array (n,), ...}}, "labels": {parameter: str}}``
+        with numpy float64 arrays.
     """
     from jaxtex.unitcell import homogenize, perturb
 
@@ -85,7 +86,8 @@ def sensitivity_study(fabric: Any, factors: Sequence[float] | np.ndarray | None 
         raise JaxtexError(f"sensitivity parameter must be one of {', '.join(PARAMETERS)}, "
                           f"got {unknown[0] if unknown else parameters!r}")
 
-    out: dict[str, Any] = {"factors": f, "reference": {}, "parameters": {}}
+    out: dict[str, Any] = {"factors": f, "reference": {}, "parameters": {},
+                           "labels": {p: LABELS[p] for p in parameters}}
     # Every batch also carries factor 1 as its last member: the reference comes from the
     # same compiled batched solve (no separate unbatched compile).
     for name in parameters:

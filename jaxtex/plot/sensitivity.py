@@ -34,8 +34,7 @@ def plot_sensitivity(study: dict[str, Any], path: str | Path | None = None, *,
                      title: str | None = None, log: bool = True) -> Figure:
     """2x2 panels (one per parameter) of the study from
     :func:`optimize.sensitivity.sensitivity_study`; written to ``path`` when given."""
-    from optimize.sensitivity import LABELS
-
+    labels = study.get("labels", {})
     curves = sensitivity_curves(study)
     n = len(curves)
     ncols = 2 if n > 1 else 1
@@ -58,7 +57,7 @@ def plot_sensitivity(study: dict[str, Any], path: str | Path | None = None, *,
             if log:
                 ax.set_yscale("log")
             ax.axvline(0.0, color="0.6", lw=0.8)
-            ax.set_title(LABELS.get(param, param))
+            ax.set_title(labels.get(param, param.replace("_", " ")))
             ax.set_xlabel("change of parameter [%]")
             ax.grid(True, which="both", alpha=0.3)
         for ax in axes[:, 0]:
