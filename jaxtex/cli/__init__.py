@@ -69,6 +69,9 @@ def main(argv: list[str] | None = None) -> int:
     if not getattr(args, "func", None):
         parser.print_help()
         return 0
+    from jaxtex.parallel import deterministic_blas
+
+    deterministic_blas()  # results independent of the thread count
     try:
         return int(args.func(args) or 0)
     except JaxtexError as exc:
