@@ -25,7 +25,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from optimize.sweep import run_sweep, write_json_atomic
+from optimize.sweep import SweepResult, canonical, read_record, run_sweep, write_json_atomic
 
 SUMMARY_KEYS = ("fold_count", "fold_count_flange", "fold_count_wall", "max_fold_amplitude_m")
 SPECTRUM_KEYS = ("spectrum_amplitude_flange_m", "spectrum_amplitude_wall_m",
@@ -102,14 +102,30 @@ def member_metrics(record: dict) -> dict:
             **{k: post.get(k) for k in SPECTRUM_KEYS}}
 
 
+def finished_members(points, out: str | Path, names) -> SweepResult:
+    """The sweep records of ``points`` already in ``out/<name>`` (None where a member has
+    not run or ran other options), as a :class:`~optimize.sweep.SweepResult` that ran
+    nothing."""
+    folders = [Path(out) / n for n in names]
+    recs = []
+    for p, f in zip(points, folders, strict=True):
+        rec = read_record(f)
+        recs.append(rec if rec is not None and rec["sweep"].get("point") == canonical(p)
+                    else None)
+    return SweepResult(records=recs, folders=folders,
+                       skipped=[i for i, r in enumerate(recs) if r is not None])
+
+
 def run_ensemble(options: dict, seeds: Sequence[int], out: str | Path, *, workers: int = 1,
                  scheduler: str | None = None, retry_failed: bool = False,
-                 progress: bool = True) -> dict:
+                 progress: bool = True, report_only: bool = False) -> dict:
     """Drape ``options`` (a point dict of ``jaxtex drape`` options, without ``seed``)
     once per imperfection seed into ``out/seed_NNNN`` (resumable) and write
     ``out/ensemble.json``: ``options``, ``seeds``, ``members`` (seed, folder, status,
     error, metrics), ``statistics`` (metric -> n, mean, sd, se over completed members),
-    ``completed``, ``failed``. Returns that dict."""
+    ``completed``, ``failed``. Returns that dict. ``report_only``: run nothing, report
+    the members already done (the others are "not run"): the statistics so far of an
+    ensemble that outlasts a session."""
     from jaxtex.errors import JaxtexError
 
     if any(str(k).replace("_", "-") == "seed" for k in options):
@@ -119,9 +135,12 @@ def run_ensemble(options: dict, seeds: Sequence[int], out: str | Path, *, worker
     if not seeds:
         raise JaxtexError("ensemble: --seeds must be at least 1")
     points = [{**options, "seed": s} for s in seeds]
-    res = run_sweep(points, out, workers=workers, scheduler=scheduler,
-                    names=[f"seed_{s:04d}" for s in seeds], retry_failed=retry_failed,
-                    progress=progress, post=member_spectrum)
+    names = [f"seed_{s:04d}" for s in seeds]
+    if report_only:
+        res = finished_members(points, out, names)
+    else:
+        res = run_sweep(points, out, workers=workers, scheduler=scheduler, names=names,
+                        retry_failed=retry_failed, progress=progress, post=member_spectrum)
     members = []
     for s, f, rec in zip(seeds, res.folders, res.records, strict=True):
         status = rec["sweep"]["status"] if rec else "not run"

@@ -81,6 +81,31 @@ def test_ensemble_statistics_and_resume(one_worker, capsys):
                       for s in SEEDS]
 
 
+def test_ensemble_report_only_counts_the_members_done(one_worker, tmp_path, capsys):
+    # an ensemble that outlasts a session: --report-only runs nothing and reports the
+    # members done so far (here seeds 0 and 1 of 0-2); members of other options do not
+    # count (a 5 mm stroke against the 4 mm ones on disk)
+    out, rep = one_worker
+    import shutil
+
+    shutil.copytree(out / "seed_0000", tmp_path / "seed_0000")
+    shutil.copytree(out / "seed_0001", tmp_path / "seed_0001")
+    capsys.readouterr()
+    rc = main(["ensemble", *drape_argv({**SMALL, "stroke": "5mm"}), "--seeds", "1",
+               "--out", str(tmp_path), "--report-only", "--quiet"])
+    with open(tmp_path / "ensemble.json") as fh:
+        assert json.load(fh)["completed"] == 0 and rc == 1
+    rc = main(["ensemble", *drape_argv(SMALL), "--seeds", "3", "--out", str(tmp_path),
+               "--report-only", "--quiet"])
+    assert rc == 1  # not every member is done
+    with open(tmp_path / "ensemble.json") as fh:
+        part = json.load(fh)
+    assert [m["status"] for m in part["members"]] == ["completed", "completed", "not run"]
+    assert part["ran"] == 0 and part["completed"] == 2
+    assert part["statistics"] == rep["statistics"]
+    assert not (tmp_path / "seed_0002").exists()
+
+
 def test_two_workers_failed_point_and_resume(one_worker, tmp_path):
     """Two workers, a point that fails in the middle: the others complete and equal the
     one-worker runs bit for bit; the failure is recorded; a rerun runs nothing."""

@@ -1,14 +1,15 @@
 """``jaxtex ensemble``: one drape per imperfection seed, with fold statistics.
 
     jaxtex ensemble --sample A --element 10mm --seeds 8 --out DIR [--workers N]
-                    [--scheduler ADDR] [--first-seed S] [drape options...]
+                    [--scheduler ADDR] [--first-seed S] [--report-only] [drape options...]
 
 Every other option is a ``jaxtex drape`` option (except --out and --seed) and is passed
 to each member unchanged. Members run on the sweep runner (optimize/sweep.py: parallel,
 resumable, single-threaded workers) into DIR/seed_NNNN; DIR/ensemble.json holds each
 member's fold statistics (count, amplitude, fold spectrum by region) and their mean,
 standard deviation and standard error (optimize/ensemble.py). Exit 1 if a member did
-not complete.
+not complete. ``--report-only`` runs nothing and reports the members done so far (an
+ensemble that outlasts a session: rerun the command later to finish it).
 """
 
 from __future__ import annotations
@@ -25,6 +26,8 @@ def register(subparsers) -> None:
     p.add_argument("--seeds", required=True, metavar="N", help="number of members")
     p.add_argument("--first-seed", default="0", metavar="S",
                    help="seed of the first member (default 0; members S..S+N-1)")
+    p.add_argument("--report-only", action="store_true",
+                   help="run nothing: write DIR/ensemble.json of the members already done")
     add_runner_options(p)
     # options this parser does not know go to jaxtex drape (jaxtex.cli.main)
     p.set_defaults(func=run, pass_through=True)
@@ -40,7 +43,8 @@ def run(args) -> int:
     options = options_from_argv(getattr(args, "extra", []) or [])
     rep = run_ensemble(options, range(first, first + n), args.out,
                        workers=integer("--workers", args.workers), scheduler=args.scheduler,
-                       retry_failed=args.retry_failed, progress=not args.quiet)
+                       retry_failed=args.retry_failed, progress=not args.quiet,
+                       report_only=args.report_only)
     rows = [[k, s["n"], s["mean"], s["sd"], s["se"]]
             for k, s in rep["statistics"].items() if k in METRICS]
     print_table(["metric", "n", "mean", "sd", "se"], rows)
