@@ -50,7 +50,7 @@ def run(args) -> int:
     print_table(["metric", "n", "mean", "sd", "se"], rows)
     for m in rep["members"]:
         if m["status"] != "completed":
-            print(f"seed {m['seed']}: {m['status']}: {m['error'] or ''}")
+            print(f"seed {m['seed']}: {m['status']}" + (f": {m['error']}" if m["error"] else ""))
     print(f"{rep['completed']} of {len(rep['members'])} members completed "
           f"({rep['ran']} run, {rep['skipped']} already done) -> {args.out}/ensemble.json")
     return 1 if rep["failed"] else 0
