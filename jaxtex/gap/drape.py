@@ -286,18 +286,13 @@ class DrapeModel:
         worker = dataclasses.replace(self, cache_dir=None, workers=1)
         tasks = [(worker, *job) for job in todo.values()]
         try:
-            for k, (out, sec) in zip(todo, process_map(_compute, tasks, self.workers),
-                                     strict=False):
+            for k, (out, sec) in zip(todo, process_map(DrapeModel.compute, tasks,
+                                                        self.workers), strict=False):
                 self._store(k, out, sec)
-        except Exception:  # noqa: BLE001
+        except Exception:
             # a worker that raised or died: what it did not return is solved on demand by
             # solve() in this process, where an error is reported as it would be serially
             pass
-
-
-def _compute(model: DrapeModel, seed, effect, params):
-    """:meth:`DrapeModel.compute` in a worker process."""
-    return model.compute(seed, effect, params)
 
 
 def model_of_case(case, *, element_m: float = ELEMENT_M, cache_dir=None,
