@@ -333,7 +333,7 @@ def test_prefetched_solves_on_two_processes_are_the_serial_solves(tmp_path):
         xp, tp = par.solve(*job)
         xs, ts = ser.solve(*job)
         assert np.array_equal(tp, ts)
-        assert np.abs(xp - xs).max() < 1e-9
+        assert np.array_equal(xp, xs)  # the same bits: one thread or two, same inputs
     assert par.solves == 2  # solve() found every prefetched drape
     assert par.solve(*jobs[2]) is par.solve(*jobs[0])
     one = DrapeModel(**kw, workers=1)
