@@ -12,7 +12,11 @@ trends, checked on ensembles (issue 12):
    checked;
 5. ``sphere`` (the sheet draped over a rigid sphere, ``jaxtex drape --mold sphere``):
    lower shear stiffness lowers the fold amplitude and gives fewer folds;
-   ``sphere-bending``: higher bending stiffness gives fewer, larger folds.
+   ``sphere-bending``: higher bending stiffness gives fewer, larger folds;
+6. ``anisotropy`` (a1111/a2222 x cut angle; the preprint states no trend): at
+   a1111/a2222 = 4 the cut angle turns the flange's 2-fold pattern with the yarns (the
+   square blank is 4-fold and cannot make one), and the fold count and largest fold
+   against the ratio at cut 0 are reported.
 
     python benchmarks/bench_studies.py --studies sphere,sphere-bending --seeds 3
 
@@ -60,6 +64,30 @@ def _verdict(a, b, sign: int) -> str:
     return "holds" if d > 2 * se else ("reversed" if d < -2 * se else "not resolved")
 
 
+def _change_in_se(a, b) -> float | None:
+    """(b - a) in combined standard errors (a, b: (value, mean, se)); None if undefined."""
+    if a[1] is None or b[1] is None:
+        return None
+    se = math.hypot(a[2], b[2])
+    return (b[1] - a[1]) / se if se > 0 else None
+
+
+def _turn_row(report, key, value, metric, period, trend, study) -> dict:
+    """Trend row: does the pattern orientation ``metric`` (period ``period`` deg) turn by
+    the cut angle, relative to cut 0, in the cells with ``key`` = ``value``? "holds" when
+    every cut's turn is within 10 deg of the cut angle."""
+    o = [(c["cell"]["cut-angle"], c["statistics"][metric]["mean"],
+          c["statistics"][metric]["sd"]) for c in report["cells"] if c["cell"][key] == value]
+    half = period / 2.0
+    # the turn of the pattern relative to the 0 deg cut, folded into [-half, half)
+    turn = [(v, None if m is None or o[0][1] is None else
+             (m - o[0][1] + half) % period - half, sd) for v, m, sd in o]
+    err = [abs(t - v) for v, t, _ in turn[1:] if t is not None]
+    return {"trend": trend, "study": study, "metric": f"{metric} relative to cut 0",
+            "by_value": turn, "max_abs_error_deg": max(err) if err else None,
+            "verdict": ("holds" if err and max(err) < 10.0 else "not resolved")}
+
+
 def trends(reports: dict) -> list[dict]:
     rows = []
     if "shear" in reports:
@@ -82,18 +110,22 @@ def trends(reports: dict) -> list[dict]:
                      "study": "bending", "metric": "max_fold_amplitude_m",
                      "by_value": a, "verdict": _verdict(a[0], a[-1], +1)})
     if "shear" in reports:
-        o = [(c["cell"]["cut-angle"], c["statistics"]["fold_orientation_deg"]["mean"],
-              c["statistics"]["fold_orientation_deg"]["sd"])
-             for c in reports["shear"]["cells"] if c["cell"]["shear-ratio"] == 3e-3]
-        # the turn of the pattern relative to the 0 deg cut, folded into [-45, 45)
-        turn = [(v, None if m is None or o[0][1] is None else
-                 (m - o[0][1] + 45.0) % 90.0 - 45.0, sd) for v, m, sd in o]
-        err = [abs(t - v) for v, t, _ in turn[1:] if t is not None]
-        rows.append({"trend": "the cut angle turns the fold pattern with the yarns",
-                     "study": "shear (a1212/a1111 = 3/1000)",
-                     "metric": "fold_orientation_deg relative to cut 0",
-                     "by_value": turn, "max_abs_error_deg": max(err) if err else None,
-                     "verdict": ("holds" if err and max(err) < 10.0 else "not resolved")})
+        rows.append(_turn_row(reports["shear"], "shear-ratio", 3e-3, "fold_orientation_deg",
+                              90.0, "the cut angle turns the fold pattern with the yarns",
+                              "shear (a1212/a1111 = 3/1000)"))
+    if "anisotropy" in reports:
+        r = reports["anisotropy"]
+        # the 2-fold part: the square blank has none, the anisotropic yarns make it
+        rows.append(_turn_row(r, "anisotropy", 4.0, "fold_orientation_2_deg", 180.0,
+                              "the cut angle turns the 2-fold pattern of an anisotropic "
+                              "sheet with the yarns", "anisotropy (a1111/a2222 = 4)"))
+        for metric in ("fold_count", "max_fold_amplitude_m"):
+            v = [t for t, c in zip(_stat(r, "anisotropy", metric), r["cells"], strict=True)
+                 if c["cell"]["cut-angle"] == 0]
+            rows.append({"trend": f"anisotropy a1111/a2222 and the folds (reported: {metric} "
+                         "at cut 0)", "study": "anisotropy", "metric": metric,
+                         "by_value": v, "verdict": "reported",
+                         "change_in_se": _change_in_se(v[0], v[-1])})
     if "sphere" in reports:
         s = _stat(reports["sphere"], "shear-ratio", "max_fold_amplitude_m")
         rows.append({"trend": "lower shear stiffness lowers fold amplitude (over a sphere)",
@@ -145,10 +177,13 @@ def main(argv=None) -> int:
         rep = run_study(name, os.path.join(a.runs, name), seeds=a.seeds,
                         options={"element": a.element}, axes=SUBSETS.get(name),
                         workers=a.workers)
-        timing[name] = time.perf_counter() - t0
+        if rep["ran"]:  # a run that only resumed finished members keeps the old timing
+            timing[name] = {"wall_seconds": time.perf_counter() - t0, "ran": rep["ran"],
+                            "workers": a.workers, "member_seconds": rep["member_seconds"]}
         reports[name] = rep
         hdr, rows = study_table(rep)
-        print(f"\nstudy {name} ({rep['seeds']} seeds, {timing[name]:.0f} s)")
+        print(f"\nstudy {name} ({rep['seeds']} seeds, {rep['member_seconds']:.0f} s of "
+              "member solves)")
         print(" | ".join(hdr))
         for r in rows:
             print(" | ".join("-" if v is None else str(v) for v in r))

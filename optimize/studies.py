@@ -29,9 +29,12 @@ the linear a1212 membrane, no gravity, no tool friction, no self-contact), so th
 compare with the preprint's. Per member (in the worker, :func:`member_post`): the fold
 statistics of :mod:`optimize.ensemble` plus ``fold_orientation_deg``, the orientation of
 the 4-fold (yarn-symmetric) part of the flange's height deviation: arg(c_4) / 4 folded
-into [-45, 45) deg, c_4 = sum_i A_i (delta_i - mean delta) exp(-4 i theta_i) over flange
+into [-45, 45) deg, c_m = sum_i A_i (delta_i - mean delta) exp(-m i theta_i) over flange
 nodes (theta the azimuth, delta the deviation from the ideal formed surface, its
-area-weighted mean removed, A_i the nodal area).
+area-weighted mean removed, A_i the nodal area); and ``fold_orientation_2_deg``, arg(c_2) /
+2 folded into [-90, 90) deg: the 2-fold part, which the square blank (4-fold) cannot
+make, so only an anisotropic sheet (a1111 != a2222) or an imperfection gives it a phase.
+(Members whose worker record lacks it, run before it existed, get it from their states.)
 
 ``OUT/study.json``: the study, its axes, per cell the options, the members' records and
 the statistics (n, mean, sd, se; the orientation's as a circular mean with period 90 deg);
@@ -48,7 +51,7 @@ from pathlib import Path
 from typing import Any
 
 from optimize.ensemble import METRICS, member_metrics, member_spectrum, statistics
-from optimize.sweep import run_sweep, write_json_atomic
+from optimize.sweep import check_point, drape_argv, run_sweep, write_json_atomic
 
 #: name -> (axes: option -> values, base options, one-line description)
 STUDIES: dict[str, dict[str, Any]] = {
@@ -70,7 +73,8 @@ STUDIES: dict[str, dict[str, Any]] = {
                        "base": {"mold": "sphere", "side": "440mm"},
                        "doc": "bending stiffness D x factor, sheet draped over a sphere"},
 }
-KEYS = METRICS + ("fold_orientation_deg",)
+#: orientation statistics -> the harmonic m whose phase they are (period 360 / m deg)
+ORIENTATIONS = {"fold_orientation_deg": 4, "fold_orientation_2_deg": 2}
 
 
 def _error(message: str):
@@ -106,9 +110,10 @@ def cell_label(cell: dict) -> str:
                     for k, v in cell.items())
 
 
-def fold_orientation_deg(x, mold, node_area, t: float = 1.0) -> float:
-    """Orientation (deg, in [-45, 45)) of the 4-fold part of the flange's deviation from
-    the ideal formed surface (module docstring); nan without flange nodes."""
+def fold_orientation_deg(x, mold, node_area, t: float = 1.0, m: int = 4) -> float:
+    """Orientation (deg, in [-180/m, 180/m)) of the m-fold part of the flange's deviation
+    from the ideal formed surface (module docstring; m = 4 by default); nan without
+    flange nodes."""
     import jax.numpy as jnp
     import numpy as np
 
@@ -123,14 +128,15 @@ def fold_orientation_deg(x, mold, node_area, t: float = 1.0) -> float:
     delta = np.asarray(surface_deviation(jnp.asarray(x), mold, t))[sel]
     theta = np.arctan2(x[sel, 1], x[sel, 0])
     w = np.asarray(node_area)[sel]
-    # the mean lift leaks into c_4 where the azimuths are unevenly sampled (the corners)
-    c4 = np.sum(w * (delta - np.sum(w * delta) / np.sum(w)) * np.exp(-4j * theta))
-    return float(((math.degrees(-np.angle(c4)) / 4.0) + 45.0) % 90.0 - 45.0)
+    # the mean lift leaks into c_m where the azimuths are unevenly sampled (the corners)
+    cm = np.sum(w * (delta - np.sum(w * delta) / np.sum(w)) * np.exp(-1j * m * theta))
+    half = 180.0 / m
+    return float(((math.degrees(-np.angle(cm)) / m) + half) % (2 * half) - half)
 
 
-def member_post(folder: str, args) -> dict:
-    """Worker post-processing of one member: :func:`optimize.ensemble.member_spectrum`
-    plus :func:`fold_orientation_deg` of its final state."""
+def member_orientations(folder: str, args) -> dict:
+    """:data:`ORIENTATIONS` of the final state in ``folder`` (deg), for the drape options
+    ``args`` of that member."""
     import numpy as np
 
     from jaxtex.cli.drape import scene_inputs
@@ -138,12 +144,17 @@ def member_post(folder: str, args) -> dict:
     from jaxtex.scenes.drape import node_areas
     from jaxtex.sheet.mesh import mesh_from_arrays
 
-    out = member_spectrum(folder, args)
     st = load_states(Path(folder) / "states.npz")
     area = np.asarray(node_areas(mesh_from_arrays(st["X"][:, :2], st["tris"].astype(int))))
-    out["fold_orientation_deg"] = fold_orientation_deg(
-        st["states"][-1], scene_inputs(args)["mold"], area, t=float(st["loads"][-1]))
-    return out
+    mold = scene_inputs(args)["mold"]
+    return {k: fold_orientation_deg(st["states"][-1], mold, area, t=float(st["loads"][-1]),
+                                    m=m) for k, m in ORIENTATIONS.items()}
+
+
+def member_post(folder: str, args) -> dict:
+    """Worker post-processing of one member: :func:`optimize.ensemble.member_spectrum`
+    plus :func:`member_orientations` of its final state."""
+    return {**member_spectrum(folder, args), **member_orientations(folder, args)}
 
 
 def circular_statistics(angles_deg: Sequence[float | None], period: float = 90.0) -> dict:
@@ -195,17 +206,24 @@ def run_study(name: str, out: str | Path, *, seeds: int = 3, options: dict | Non
             m = {"seed": s, "folder": names[i * seeds + s], "status": status}
             if status == "completed":
                 m.update(member_metrics(rec))
-                m["fold_orientation_deg"] = (rec.get("post") or {}).get("fold_orientation_deg")
+                post = rec.get("post") or {}
+                if any(k not in post for k in ORIENTATIONS):
+                    post = member_orientations(str(Path(out) / m["folder"]), check_point(
+                        drape_argv(points[i * seeds + s]), m["folder"]))
+                m.update({k: post.get(k) for k in ORIENTATIONS})
             members.append(m)
         done = [m for m in members if m["status"] == "completed"]
         st = {k: statistics([m.get(k) for m in done]) for k in METRICS}
-        st["fold_orientation_deg"] = circular_statistics(
-            [m.get("fold_orientation_deg") for m in done])
+        st.update({k: circular_statistics([m.get(k) for m in done], period=360.0 / h)
+                   for k, h in ORIENTATIONS.items()})
         rows.append({"cell": c, "label": cell_label(c), "members": members,
                      "statistics": st, "completed": len(done)})
     report = {"study": name, "description": STUDIES[name]["doc"], "options": base,
               "axes": axes, "seeds": seeds, "cells": rows,
-              "failed": len(res.failed)}
+              "failed": len(res.failed), "ran": len(res.ran),
+              # the members' own wall seconds (each on one worker), however many sittings
+              "member_seconds": sum(float((r or {}).get("sweep", {}).get("worker_seconds")
+                                          or 0.0) for r in res.records)}
     write_json_atomic(Path(out) / "study.json", report)
     if plot:
         study_figure(report, Path(out))
@@ -255,11 +273,11 @@ def study_table(report: dict) -> tuple[list[str], list[list]]:
     rows = []
     for c in report["cells"]:
         s = c["statistics"]
-        o = s["fold_orientation_deg"]
+        o = [s[k]["mean"] for k in ORIENTATIONS]
         rows.append([c["label"], c["completed"], ms(s["fold_count"]),
                      ms(s["spectrum_amplitude_flange_m"], 1e3),
                      ms(s["spectrum_fold_number_flange"]),
                      ms(s["max_fold_amplitude_m"], 1e3),
-                     None if o["mean"] is None else f"{o['mean']:.1f}"])
+                     *(None if v is None else f"{v:.1f}" for v in o)])
     return (["cell", "n", "folds", "flange amp mm", "flange fold no.", "max amp mm",
-             "orientation deg"], rows)
+             "4-fold orientation deg", "2-fold orientation deg"], rows)

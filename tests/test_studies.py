@@ -42,23 +42,36 @@ def test_every_study_of_the_issue_is_a_grid():
         run_study("shear", "/tmp/unused", options={"cut-angle": 5})
 
 
-def _flange(phi_deg, h=2e-3, n=4000, seed=0):
-    # nodes on the flange plane (die top, z = 0) with a 4-fold deviation of known phase,
+def _flange(phi_deg, h=2e-3, n=4000, seed=0, m=4):
+    # nodes on the flange plane (die top, z = 0) with an m-fold deviation of known phase,
     # sampled unevenly in azimuth; equal nodal areas
     mold = punch_die()
     rng = np.random.default_rng(seed)
     theta = np.sort(rng.uniform(-np.pi, np.pi, n))
     r = rng.uniform(0.12, 0.2, n)
-    z = h * np.cos(4 * (theta - math.radians(phi_deg)))
+    z = h * np.cos(m * (theta - math.radians(phi_deg)))
     return mold, np.c_[r * np.cos(theta), r * np.sin(theta), z], np.full(n, 1e-4)
 
 
-@pytest.mark.parametrize("phi", [0.0, 12.5, -30.0, 44.0])
-def test_fold_orientation_recovers_a_planted_four_fold_pattern(phi):
-    mold, x, area = _flange(phi)
-    got = fold_orientation_deg(x, mold, area)
-    # sampling of 4000 random azimuths: the phase error is ~1/sqrt(n) rad / 4
-    assert abs((got - phi + 45) % 90 - 45) < 1.0
+@pytest.mark.parametrize("m,phi", [(4, 0.0), (4, 12.5), (4, -30.0), (4, 44.0), (2, 70.0),
+                                   (2, -85.0)])
+def test_fold_orientation_recovers_a_planted_pattern(m, phi):
+    mold, x, area = _flange(phi, m=m)
+    got = fold_orientation_deg(x, mold, area, m=m)
+    half = 180.0 / m
+    # sampling of 4000 random azimuths: the phase error is ~1/sqrt(n) rad / m
+    assert abs((got - phi + half) % (2 * half) - half) < 1.0
+    assert -half <= got < half
+
+
+def test_the_two_fold_orientation_reads_through_a_larger_four_fold_pattern():
+    # an anisotropic sheet on the square blank: a weak 2-fold part under the corners'
+    # 4-fold one; each harmonic's phase is recovered on its own
+    mold, x4, area = _flange(10.0, m=4, n=20000)
+    x = x4.copy()
+    x[:, 2] += 0.5e-3 * np.cos(2 * (np.arctan2(x[:, 1], x[:, 0]) - math.radians(30.0)))
+    assert abs(fold_orientation_deg(x, mold, area, m=2) - 30.0) < 1.0
+    assert abs(fold_orientation_deg(x, mold, area, m=4) - 10.0) < 1.0
 
 
 def test_fold_orientation_turns_with_the_pattern_and_ignores_a_plane():
