@@ -355,3 +355,89 @@ def test_a_prefetch_whose_workers_fail_leaves_the_error_to_the_serial_solve():
     assert bad.solves == 0
     with pytest.raises(JaxtexError, match="element_m must be <="):
         bad.solve(0)
+
+
+def _formed_sheet(element=0.01, side=0.25):
+    # a flat triangulated square pressed into a bowl with a 7-fold flange: a formed state
+    # without a solve
+    from jaxtex.sheet.mesh import square_mesh
+
+    mesh = square_mesh(side, element)
+    X = np.asarray(mesh.X)
+    z = _surface(X[:, 0], X[:, 1])
+    return np.c_[X, z], np.asarray(mesh.tris)
+
+
+def test_the_jax_features_are_the_host_features_and_their_gradient_is_exact(grid):
+    # the adjoint screen differentiates the features with every discrete choice (bins,
+    # rings, the outermost point, despiked bins) frozen at the state: equal values there,
+    # and the gradient of the smooth map between those events against central differences
+    from jaxtex.gap.drape_features import feature_vector
+    from jaxtex.gap.drape_screen import feature_function
+
+    x0, tris = _formed_sheet()
+    # nodes jittered off the kinks of the features: the square's corners sit on the
+    # diagonal, where its outline max(|cos|, |sin|) has one, and the flat flange at z = 0
+    # on the die's signed distance where its pieces meet
+    x0 += np.random.default_rng(2).uniform(-3e-4, 3e-4, x0.shape) * [1.0, 1.0, 0.3]
+    host = feature_vector(drape_features(mesh_cloud(x0, tris), grid, MOLD))
+    f0, f = feature_function(x0, tris, grid, MOLD)
+    fin = np.isfinite(host)
+    assert fin.sum() > 20 and np.array_equal(fin, np.isfinite(f0))
+    assert np.abs(f0[fin] - host[fin]).max() < 1e-12
+    import jax
+    import jax.numpy as jnp
+
+    w = np.random.default_rng(3).standard_normal(fin.sum())
+    def loss(x):
+        return jnp.sum(jnp.asarray(w) * f(x)[fin])
+
+    d = np.random.default_rng(4).standard_normal(x0.shape) * 1e-5
+    g = jax.grad(loss)(jnp.asarray(x0))
+    h = 1e-3  # 1e-8 m steps: no bin or ring changes
+    fd = (float(loss(jnp.asarray(x0 + h * d))) - float(loss(jnp.asarray(x0 - h * d)))) / (2 * h)
+    assert float(jnp.sum(g * d)) == pytest.approx(fd, rel=1e-5)
+
+
+def test_the_adjoint_screen_is_the_derivative_of_the_gap_across_solves():
+    # one forward drape and one trajectory adjoint give d chi2 / d z of every effect; on a
+    # drape that is smooth in the parameters (friction and gravity on) it must equal the
+    # central difference of chi2 across solves at mu +- 1e-3 (features frozen the same way)
+    import equinox as eqx
+    import jax.numpy as jnp
+
+    from jaxtex.gap.drape import DrapeModel
+    from jaxtex.gap.drape_screen import adjoint_screen, feature_function, screen_scene
+    from jaxtex.metrics.outline import outline_by_azimuth
+    from jaxtex.scenes.drape import DrapeOptions, solve_drape
+
+    fab = {"a1111": 8559.0, "a2222": 8559.0, "a1212": 311.2, "a1122": 14.2,
+           "d11": 5e-6, "d22": 5e-6, "areal_density": 0.08}
+    dm = DrapeModel(fabric=fab, mold_dims=(0.03, 0.031, 0.003, 0.01, 0.0), side_m=0.048,
+                    element_m=0.003, gravity=9.81, tool_friction=0.2, physics="experiment",
+                    n_steps=2)
+    effects = ("tool_friction", "gravity")
+    sc = screen_scene(dm, 0, effects)
+    x0 = solve_drape(sc, DrapeOptions(progress=False)).final
+    tris = np.asarray(sc.mesh.tris)
+    _, r_out = outline_by_azimuth(mesh_cloud(x0, tris).points, 36)
+    g = feature_grid(dm.mold, dm.side_m, float(np.nanmedian(r_out)), ring_m=0.004)
+    f0, f = feature_function(x0, tris, g, dm.mold)
+    v = np.isfinite(f0)
+    L = np.diag(np.full(v.sum(), 1e-3))
+    centre = f0[v] + 1e-3 * np.random.default_rng(5).standard_normal(v.sum())
+    scr = adjoint_screen(dm, 0, g, v, L, centre, effects)
+    assert not scr["errors"]
+
+    def chi2(mu):
+        x = solve_drape(eqx.tree_at(lambda s: s.process.tool_friction, sc, jnp.asarray(mu)),
+                        DrapeOptions(progress=False)).final
+        w = np.linalg.solve(L, np.asarray(f(jnp.asarray(x)))[v] - centre)
+        return float(w @ w)
+
+    h = 1e-3
+    fd = (chi2(0.2 + h) - chi2(0.2 - h)) / (2 * h) * 0.2  # d chi2 / d z, z = mu / 0.2
+    assert abs(fd) > 1.0  # friction moves this gap
+    assert scr["effects"]["tool_friction"]["mu"] == pytest.approx(fd, rel=0.01)
+    assert scr["linear_range_z"]["tool_friction"] == pytest.approx(
+        scr["chi2"] / abs(fd), rel=0.02)

@@ -72,6 +72,13 @@ class Effect(eqx.Module):
         """The scene with this effect added (pure JAX in the parameters)."""
         raise NotImplementedError
 
+    def switched_on(self, scene):
+        """The scene with this effect's term present at this effect's value, structured
+        as :meth:`apply` structures it for a value away from the nominal one (a term
+        that is switched off has no derivative for an adjoint to find). The identity
+        for effects whose apply only sets values."""
+        return self.apply(scene)
+
     def require_scene(self, scene, scene_type: type, words: str) -> None:
         """Raise a one-line JaxtexError unless ``scene`` is a ``scene_type``."""
         if not isinstance(scene, scene_type):

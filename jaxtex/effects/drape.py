@@ -90,6 +90,10 @@ class ToolFriction(Effect):
         self.require_scene(scene, DrapeScene, "drape scene")
         if _same(self.mu, scene.process.tool_friction):
             return scene
+        return self.switched_on(scene)
+
+    def switched_on(self, scene):
+        self.require_scene(scene, DrapeScene, "drape scene")
         # with friction the path is physics: every step to the final tolerance
         c = eqx.tree_at(lambda k: k.gtol_path_N, scene.constants, scene.constants.gtol_N)
         scene = dataclasses.replace(scene, tool_friction_term=True, constants=c)
@@ -121,6 +125,18 @@ class Gravity(Effect):
         from jaxtex.scenes.drape import with_gravity
 
         return with_gravity(scene, self.g)
+
+    def switched_on(self, scene, g_scale: float = 9.81):
+        """:meth:`apply`; a weightless value gets the force tolerance of ``g_scale``
+        (m/s^2), since a zero weight sets no force scale."""
+        self.require_scene(scene, DrapeScene, "drape scene")
+        v = _concrete_float(self.g)
+        if v is None or v > 0:
+            return self.apply(scene)
+        from jaxtex.scenes.drape import with_gravity
+
+        return eqx.tree_at(lambda s: s.process.gravity_m_per_s2,
+                           with_gravity(scene, g_scale), self.g)
 
 
 class CutRotation(Effect):

@@ -430,6 +430,7 @@ class DrapeDiagnosis:
     nominal_state: tuple
     chi2_nominal: float
     n_features: int
+    screen: dict | None = None  # the adjoint screen (jaxtex.gap.drape_screen)
 
     def best(self) -> DrapeFit | None:
         return next((f for f in self.fits if f.effect == self.diagnosis), None)
@@ -453,6 +454,8 @@ class DrapeDiagnosis:
         if self.tied_with:
             out["tied_with"] = self.tied_with
             out["separating_measurement"] = self.separating_measurement
+        if self.screen is not None:
+            out["screen"] = self.screen
         return out
 
 
@@ -775,9 +778,11 @@ def compare_nominal(model: DrapeModel, scan_points, *, ensemble_size: int = ENSE
 def diagnose_drape(model: DrapeModel, scan_points, *, name: str = "scan",
                    ensemble_size: int = ENSEMBLE_SIZE, iterations: int = 2,
                    effects=EFFECTS, shift_members: int = SHIFT_MEMBERS,
-                   log=None) -> tuple[DrapeDiagnosis, object]:
+                   screen: bool = True, log=None) -> tuple[DrapeDiagnosis, object]:
     """Diagnose the gap between a scan (m, 3) m and the nominal ``model`` (module
-    docstring). Returns (diagnosis, the scan measurement)."""
+    docstring); with ``screen``, also the adjoint screen of every effect at the nearest
+    member (:func:`jaxtex.gap.drape_screen.adjoint_screen`, reported beside the fits'
+    trial secants, which decide). Returns (diagnosis, the scan measurement)."""
     say = log or (lambda s: None)
     cmp = compare_nominal(model, scan_points, ensemble_size=ensemble_size, log=say)
     grid, layout, members, meas, y, sp, seeds = (cmp.grid, cmp.layout, cmp.members,
@@ -813,6 +818,7 @@ def diagnose_drape(model: DrapeModel, scan_points, *, name: str = "scan",
     bases = np.nan_to_num(Fv[nearest])
     say(f"gap: {v.sum()} features, chi2 nominal {chi2_nom:.1f}, branch {lab} "
         f"({len(idx)}/{ensemble_size} members), effect shifts at seeds {shift_seeds}")
+    scr = run_screen(model, seed_b, grid, v, sp.L, centre, effects, say) if screen else None
     fits = []
     for e in effects:
         fits.append(fit_effect(e, model, shift_seeds, feats, bases, rw, sp.L, v, length,
@@ -844,8 +850,42 @@ def diagnose_drape(model: DrapeModel, scan_points, *, name: str = "scan",
     diag = DrapeDiagnosis(name, layout, grid, sp, y, centre,
                           whitened_gap(y[v] - centre, sp.L, length),
                           spread_m, region_shares(y[v] - centre, layout, v), fits,
-                          diagnosis, tied, sep, branch, model.solve(seed_b), chi2_nom, n)
+                          diagnosis, tied, sep, branch, model.solve(seed_b), chi2_nom, n,
+                          None if scr is None else screen_agreement(scr, fits))
     return diag, meas
+
+
+def run_screen(model, seed, grid, valid, L, centre, effects, say) -> dict:
+    """:func:`jaxtex.gap.drape_screen.adjoint_screen`, its failure reported, not raised
+    (the screen informs the diagnosis; it does not decide it)."""
+    from jaxtex.gap.drape_screen import adjoint_screen
+
+    try:
+        scr = adjoint_screen(model, seed, grid, valid, L, centre, effects)
+    except Exception as exc:  # a failed solve or adjoint: in the report, not a crash
+        return {"seed": int(seed), "effects": {},
+                "errors": {"screen": f"{type(exc).__name__}: {exc}"}}
+    say(f"gap: adjoint screen at seed {seed} ({scr.get('seconds', 0.0):.0f} s): "
+        + ", ".join(f"{e} {g}" for e, g in scr["effects"].items()))
+    return scr
+
+
+def screen_agreement(scr: dict, fits: list) -> dict:
+    """The screen with, per effect, whether its gradient points the way the fit moved:
+    ``agrees`` = (-grad . z_fitted > 0), None where the fit stayed at the nominal value
+    or the screen has no gradient."""
+    out = dict(scr)
+    agree = {}
+    for f in fits:
+        g = scr.get("effects", {}).get(f.effect)
+        z = np.asarray(f.z, float)
+        if g is None or not np.any(z != 0.0):
+            agree[f.effect] = None
+            continue
+        gv = np.array([g[k] for k in PRIOR[f.effect]])
+        agree[f.effect] = bool(-float(gv @ z) > 0.0)
+    out["agrees_with_fit"] = agree
+    return out
 
 
 __all__ = ["BLOCKS", "DrapeDiagnosis", "DrapeFit", "DrapeModel", "diagnose_drape",

@@ -32,11 +32,12 @@ def outline_by_azimuth(points, n_bins: int = 72, top: int = 5):
     return (np.arange(n_bins) + 0.5) * 2 * math.pi / n_bins, out
 
 
-def square_outline(side_m: float, azimuth, rotation_rad: float = 0.0):
+def square_outline(side_m: float, azimuth, rotation_rad: float = 0.0, xp=np):
     """Outline radius (m) of a flat square of side ``side_m`` centred on the axis, its
-    edges at ``rotation_rad`` to x: s/2 / max(|cos|, |sin|) of the azimuth to its edge."""
-    a = np.asarray(azimuth) - rotation_rad
-    return 0.5 * side_m / np.maximum(np.abs(np.cos(a)), np.abs(np.sin(a)))
+    edges at ``rotation_rad`` to x: s/2 / max(|cos|, |sin|) of the azimuth to its edge.
+    ``xp``: the array namespace (numpy, or jax.numpy to differentiate it)."""
+    a = xp.asarray(azimuth) - rotation_rad
+    return 0.5 * side_m / xp.maximum(xp.abs(xp.cos(a)), xp.abs(xp.sin(a)))
 
 
 def draw_in(points, side_m: float, n_bins: int = 72, rotation_rad: float = 0.0,
