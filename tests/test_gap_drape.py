@@ -240,6 +240,12 @@ def test_tiny_blind_drape_control_is_none_and_the_report_follows_the_spec(tmp_pa
     assert abs(sum(w["share"] for w in saved["where"]) - 1.0) < 1e-9
     assert {c["effect"] for c in saved["candidates"]} == {"anisotropy", "cut_rotation"}
     assert (out.parent / "nominal.ply").stat().st_size > 0
+    # the adjoint screen ran at the nearest member: a gradient per effect (the turn's is 0
+    # on this frictionless setup: the inertia-free settling step cuts it), no errors
+    scr = saved["screen"]
+    assert not scr["errors"] and set(scr["effects"]) == {"anisotropy", "cut_rotation"}
+    assert scr["effects"]["cut_rotation"]["angle_deg"] == 0.0
+    assert set(scr["agrees_with_fit"]) == {"anisotropy", "cut_rotation"}
 
 
 def test_a_turned_specimen_drapes_as_the_turned_nominal_drape():
