@@ -447,3 +447,22 @@ def test_the_adjoint_screen_is_the_derivative_of_the_gap_across_solves():
     assert scr["effects"]["tool_friction"]["mu"] == pytest.approx(fd, rel=0.01)
     assert scr["linear_range_z"]["tool_friction"] == pytest.approx(
         scr["chi2"] / abs(fd), rel=0.02)
+
+
+def test_the_self_test_scores_whether_the_screen_points_to_the_planted_value():
+    from jaxtex.gap.selftest_drape import screen_points_to_truth
+
+    rep = {"screen": {"effects": {"tool_friction": {"mu": -40.0},
+                                  "anisotropy": {"ratio": 3.0},
+                                  "cut_rotation": {"angle_deg": 0.0}}}}
+    # chi2 falls as mu rises: towards a planted 0.3 from the nominal 0
+    assert screen_points_to_truth({"effect": "tool_friction", "params": {"mu": 0.3}}, rep)
+    # chi2 rises with the ratio: a planted 1.4 lies the other way, a planted 0.7 this way
+    assert not screen_points_to_truth({"effect": "anisotropy", "params": {"ratio": 1.4}},
+                                      rep)
+    assert screen_points_to_truth({"effect": "anisotropy", "params": {"ratio": 0.7}}, rep)
+    # no gradient, no control, no screen: no verdict
+    assert screen_points_to_truth({"effect": "cut_rotation", "params": {"angle_deg": 3.0}},
+                                  rep) is None
+    assert screen_points_to_truth({"effect": "none", "params": {}}, rep) is None
+    assert screen_points_to_truth({"effect": "gravity", "params": {"g": 9.81}}, {}) is None

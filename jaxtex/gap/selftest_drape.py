@@ -234,7 +234,22 @@ def case_row(truth: dict, report: dict) -> dict:
             "shrink": None if best is None else best["shrink"],
             "evidence": None if best is None else best["evidence"],
             "gap_nominal_m": report["gap_nominal"], "spread_m": report["spread"],
-            "holdout": report["holdout"], "seconds": truth.get("seconds")}
+            "holdout": report["holdout"], "seconds": truth.get("seconds"),
+            "screen_points_to_truth": screen_points_to_truth(truth, report)}
+
+
+def screen_points_to_truth(truth: dict, report: dict) -> bool | None:
+    """Whether the report's adjoint screen of the planted effect points from the nominal
+    value towards the planted one (-grad_z . (p_true - p_nominal) > 0; the nominal of
+    this setup: no friction, no gravity, no turn or offset, ratio 1); None for a
+    control, a case without a screen or a zero gradient."""
+    g = ((report.get("screen") or {}).get("effects") or {}).get(truth["effect"])
+    if not g:
+        return None
+    nominal = {"ratio": 1.0}
+    dot = -sum(float(g[k]) * (float(v) - nominal.get(k, 0.0))
+               for k, v in truth["params"].items() if k in g)
+    return None if dot == 0.0 else bool(dot > 0.0)
 
 
 def write_summary(out, rows, **extra) -> dict:
@@ -245,6 +260,12 @@ def write_summary(out, rows, **extra) -> dict:
     summary.update(test="drape", generator={"element_m": GEN_ELEMENT_M, "setup": SETUP},
                    **extra)
     summary["cases"] = [case_row(t, r) for t, r in rows]
+    pts = [c["screen_points_to_truth"] for c in summary["cases"]
+           if c["screen_points_to_truth"] is not None]
+    # how often one member's adjoint gradient points towards the planted value (the
+    # screen reports; the trial secants decide)
+    summary["screen_points_to_truth"] = {"cases": len(pts), "fraction": (
+        sum(pts) / len(pts) if pts else None)}
     (Path(out) / "selftest.json").write_text(json.dumps(summary, indent=1))
     if rows:
         from jaxtex.plot.gap import plot_selftest
