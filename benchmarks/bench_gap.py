@@ -117,6 +117,10 @@ def drape(args):
         print(f"{k:32s} {'-' if v is None else f'{v:8.3f}':>8s} {target}")
     print(f"{s['n_cases']} of {n} drape cases done ({s['identifiable_planted']} identifiable "
           f"planted, {s['not_identifiable_planted']} not, {s['controls']} controls)")
+    sc = s.get("screen_points_to_truth") or {}
+    if sc.get("cases"):
+        print(f"adjoint screen points to the planted value in {sc['fraction']:.2f} of "
+              f"{sc['cases']} planted cases (reported; the trials decide)")
 
 
 if __name__ == "__main__":
