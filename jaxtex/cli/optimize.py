@@ -7,10 +7,12 @@ Minimises the ensemble mean (``--cvar ALPHA``: the CVaR) of the fold measure (RM
 out-of-surface deviation of wall and flange, axisymmetric part removed, mm) over E
 specimens (imperfection seeds, yarn-angle and placement errors) with respect to the
 design variables (optimize/design.py: spacing, radius -- factors on the nominal --,
-crossover friction, cut angle in deg, each within manufacturable bounds), by Adam
-steps on gradients through the drape and the unit cell, with a branch-change check
-and a CMA-ES fallback (optimize/optimizer.py). Progress to stderr; DIR/summary.json
-(written after every iteration: the best design so far), DIR/convergence.png,
+crossover friction, cut angle in deg, each within manufacturable bounds), by
+normalised gradient steps with a trust radius (``--method adam``: optax Adam) on
+gradients through the drape and the unit cell, with a branch-change check and a CMA-ES
+fallback (optimize/optimizer.py), in the experiment physics by default. Progress to
+stderr; DIR/summary.json (written after every iteration: the best design so far),
+DIR/convergence.png,
 DIR/height_{before,after}[_fine].png; a table of the design change on stdout. Then the
 baseline and the optimum are re-simulated at half the element size (skipped with
 --no-fine or when the time cap would be passed). The drape options are those of
@@ -24,7 +26,8 @@ import argparse
 import math
 import sys
 
-DEFAULTS = dict(side="250mm", stroke="50mm", element="10mm", physics="seed", cut=15.0)
+DEFAULTS = dict(side="250mm", stroke="50mm", element="10mm", physics="experiment", cut=15.0,
+                max_seconds="2700")
 
 
 def register(subparsers) -> None:
@@ -46,8 +49,9 @@ def register(subparsers) -> None:
     p.add_argument("--lr", default="0.4",
                    help="start trust radius (gd) or learning rate (adam) in the "
                    "dimensionless coordinates (default 0.4)")
-    p.add_argument("--max-seconds", default=None,
-                   help="cap on the run's wall time (s); the best design so far is kept")
+    p.add_argument("--max-seconds", default=DEFAULTS["max_seconds"],
+                   help="cap on the run's wall time (s; default 2700, the 45 minutes the "
+                   "defaults are sized for); the best design so far is kept")
     p.add_argument("--cvar", default=None,
                    help="optimise the CVaR at this level in (0, 1) instead of the mean")
     p.add_argument("--areal-weight", default="free", choices=["free", "fixed"],
