@@ -873,7 +873,7 @@ def run_screen(model, seed, grid, valid, L, centre, effects, say) -> dict:
 def screen_agreement(scr: dict, fits: list) -> dict:
     """The screen with, per effect, whether its gradient points the way the fit moved:
     ``agrees`` = (-grad . z_fitted > 0), None where the fit stayed at the nominal value
-    or the screen has no gradient."""
+    or the screen's gradient is nil or missing."""
     out = dict(scr)
     agree = {}
     for f in fits:
@@ -883,7 +883,8 @@ def screen_agreement(scr: dict, fits: list) -> dict:
             agree[f.effect] = None
             continue
         gv = np.array([g[k] for k in PRIOR[f.effect]])
-        agree[f.effect] = bool(-float(gv @ z) > 0.0)
+        dot = -float(gv @ z)
+        agree[f.effect] = None if dot == 0.0 else bool(dot > 0.0)  # 0: no gradient
     out["agrees_with_fit"] = agree
     return out
 
