@@ -15,7 +15,10 @@ gravity, a placement error, yarn misalignment, ...). It is an :class:`Effect`
 * ``apply(scene)`` -- a *changed scene*: a new energy term, a changed material field or
   boundary condition. Never a correction of a solved output. ``apply`` is a pure JAX
   function of the effect's parameters, so ``jax.grad`` of a solved result with respect
-  to an effect parameter passes through it.
+  to an effect parameter passes through it;
+* ``switched_on(scene)`` -- ``apply`` with the effect's term present even at the
+  nominal value (where ``apply`` returns the scene unchanged, a term that is off has no
+  derivative): what an adjoint screen at the nominal state differentiates.
 
 Effects compose: :func:`apply_effects` applies them left to right.
 """
