@@ -190,7 +190,8 @@ def adjoint_screen(model, seed: int, grid: FeatureGrid, valid, L, centre, effect
     """The adjoint screen (module docstring) at imperfection ``seed`` of ``model``:
     ``valid`` (n_features,) bool, ``L`` the spread's Cholesky factor and ``centre`` the
     branch centre on the valid features. Returns dict(seed, chi2, seconds,
-    effects = {effect: {param: d chi2 / d z}}, linear_range_z = {effect: chi2 / |grad_z|});
+    effects = {effect: {param: d chi2 / d z}}, linear_range_z = {effect: chi2 / |grad_z|,
+    None for a nil gradient});
     an effect whose derivative fails is left out with the error in ``errors``, and a
     failed solve leaves every effect out."""
     import time
@@ -237,7 +238,7 @@ def adjoint_screen(model, seed: int, grid: FeatureGrid, valid, L, centre, effect
             # the z-step over which the first-order change of chi2 equals chi2 itself: a
             # tiny one says the drape is not smooth in this effect here (a free turn
             # that an infinitesimal friction fixes)
-            out["linear_range_z"][e] = float(c2) / gn if gn > 0 else math.inf
+            out["linear_range_z"][e] = float(c2) / gn if gn > 0 else None  # JSON: no inf
         except Exception as exc:  # an effect the adjoint cannot reach: say so, go on
             out["errors"][e] = f"{type(exc).__name__}: {exc}"
     out["seconds"] = time.perf_counter() - t0
