@@ -24,14 +24,15 @@ derivative (a term that is off has none). Its fold path can differ from the cach
 nominal member's (a tighter path tolerance selects a fold branch like an imperfection
 does); the screen's chi2 is reported.
 
-**What it is worth** (measured): where the drape is smooth in the parameter the screen
-is its derivative -- on a small drape with friction 0.2 and gravity, d chi2 / d z of
-friction and gravity within 0.12 % and 0.01 % of central differences across solves.
-At a frictionless, weightless nominal (the drape self-test's setup) it is not: the
-sheet's free turn about the axis is a zero mode that an infinitesimal friction fixes,
-so d chi2 / d z of friction came out -1.6e11 while mu = 1e-4, 1e-3 and 1e-2 moved nodes
-by 4, 26 and 34 mm with secant slopes of -3.6e4, +1.9e4 and +4.7e3. ``linear_range_z``
-(chi2 / |grad_z|) flags that: 3e-9 there. The placement (``cut_rotation``,
+**What it is worth** (measured, ``benchmarks/bench_adjoint_screen.py``): where the
+drape is smooth in the parameter the screen is its derivative -- on a 60 mm drape with
+friction 0.2 and gravity, d chi2 / d z of friction and gravity within 9e-6 and 2e-6 of
+central differences across solves. At a frictionless, weightless nominal (the drape
+self-test's setup) it is not: the sheet's free turn about the axis is a zero mode that
+an infinitesimal friction fixes, so d chi2 / d z of friction came out 8.1e9 while
+mu = 1e-4, 1e-3 and 1e-2 moved nodes by 4, 26 and 34 mm with secant slopes of 1.6e4,
+1.9e4 and 5.0e3. ``linear_range_z``
+(chi2 / |grad_z|) flags that: 7e-9 there. The placement (``cut_rotation``,
 ``placement_offset``) reaches the drape only through the first settling step's inertia;
 the second, inertia-free settling step reads that state only through the lagged friction,
 which is nil at mu = 0, so on that setup their screen is exactly 0 (their trials decide;
