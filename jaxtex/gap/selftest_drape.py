@@ -235,7 +235,9 @@ def case_row(truth: dict, report: dict) -> dict:
             "evidence": None if best is None else best["evidence"],
             "gap_nominal_m": report["gap_nominal"], "spread_m": report["spread"],
             "holdout": report["holdout"], "seconds": truth.get("seconds"),
-            "screen_points_to_truth": screen_points_to_truth(truth, report)}
+            "screen_points_to_truth": screen_points_to_truth(truth, report),
+            "screen": {k: (report.get("screen") or {}).get(k)
+                       for k in ("effects", "linear_range_z")}}
 
 
 def screen_points_to_truth(truth: dict, report: dict) -> bool | None:
