@@ -121,6 +121,17 @@ def feature_grid(mold, side_m: float, r_out_m: float, *, ring_m: float = 0.01,
 # ----------------------------------------------------------------- clouds
 
 
+def barycentric_lattice(x, tris, spacing_m: float) -> np.ndarray:
+    """Barycentric coordinates (p, 3) of the points :func:`mesh_cloud` samples on every
+    triangle: a regular lattice with about ``spacing_m`` between points along the
+    median edge of the mesh ``x`` (n, 3) m, ``tris`` (t, 3)."""
+    x, tris = np.asarray(x, float), np.asarray(tris, int)
+    edge = float(np.median(np.linalg.norm(x[tris[:, 1]] - x[tris[:, 0]], axis=1)))
+    n = max(1, math.ceil(edge / spacing_m))
+    return np.array([(i, j, n - i - j) for i in range(n + 1) for j in range(n + 1 - i)],
+                    float) / n
+
+
 def mesh_cloud(x: Float[Array, "n 3"], tris, *, spacing_m: float = 2e-3) -> Cloud:
     """A formed triangle mesh ``x`` (n, 3) m, ``tris`` (t, 3) as a cloud: each triangle
     sampled on a barycentric lattice with about ``spacing_m`` between points, each point
@@ -128,10 +139,7 @@ def mesh_cloud(x: Float[Array, "n 3"], tris, *, spacing_m: float = 2e-3) -> Clou
     x = np.asarray(x, float)
     tris = np.asarray(tris, int)
     a, b, c = x[tris[:, 0]], x[tris[:, 1]], x[tris[:, 2]]
-    edge = float(np.median(np.linalg.norm(b - a, axis=1)))
-    n = max(1, math.ceil(edge / spacing_m))
-    lam = np.array([(i, j, n - i - j) for i in range(n + 1) for j in range(n + 1 - i)],
-                   float) / n                                            # (p, 3)
+    lam = barycentric_lattice(x, tris, spacing_m)                        # (p, 3)
     pts = (lam[:, 0, None, None] * a[None] + lam[:, 1, None, None] * b[None]
            + lam[:, 2, None, None] * c[None])                            # (p, t, 3)
     e1, e2 = b - a, c - a

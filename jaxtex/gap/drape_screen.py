@@ -60,21 +60,13 @@ from jaxtex.gap.drape_features import (
     FeatureGrid,
     _coverage,
     _despike,
+    barycentric_lattice,
     mesh_cloud,
 )
 from jaxtex.metrics.outline import square_outline
 
 #: gravity's structure in the screen scene: the node-weight tolerance at this g (m/s^2)
 SCREEN_G = 9.81
-
-
-def _lattice(tris: np.ndarray, x0: np.ndarray, spacing_m: float) -> np.ndarray:
-    """The barycentric lattice (p, 3) of :func:`mesh_cloud` for this mesh."""
-    a, b = x0[tris[:, 0]], x0[tris[:, 1]]
-    edge = float(np.median(np.linalg.norm(b - a, axis=1)))
-    n = max(1, math.ceil(edge / spacing_m))
-    return np.array([(i, j, n - i - j) for i in range(n + 1) for j in range(n + 1 - i)],
-                    float) / n
 
 
 def feature_function(x0, tris, grid: FeatureGrid, mold, *, spacing_m: float = 2e-3):
@@ -85,7 +77,7 @@ def feature_function(x0, tris, grid: FeatureGrid, mold, *, spacing_m: float = 2e
     finite entries, NaN entries stay NaN."""
     x0 = np.asarray(x0, float)
     tris = np.asarray(tris, int)
-    lam = jnp.asarray(_lattice(tris, x0, spacing_m))
+    lam = jnp.asarray(barycentric_lattice(x0, tris, spacing_m))
     tri = jnp.asarray(tris)
 
     def cloud(x):
