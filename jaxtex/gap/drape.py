@@ -874,6 +874,8 @@ def screen_agreement(scr: dict, fits: list) -> dict:
     """The screen with, per effect, whether its gradient points the way the fit moved:
     ``agrees`` = (-grad . z_fitted > 0), None where the fit stayed at the nominal value
     or the screen's gradient is nil or missing."""
+    from jaxtex.gap.drape_screen import descent_sign
+
     out = dict(scr)
     agree = {}
     for f in fits:
@@ -882,9 +884,7 @@ def screen_agreement(scr: dict, fits: list) -> dict:
         if g is None or not np.any(z != 0.0):
             agree[f.effect] = None
             continue
-        gv = np.array([g[k] for k in PRIOR[f.effect]])
-        dot = -float(gv @ z)
-        agree[f.effect] = None if dot == 0.0 else bool(dot > 0.0)  # 0: no gradient
+        agree[f.effect] = descent_sign(g, dict(zip(PRIOR[f.effect], z, strict=True)))
     out["agrees_with_fit"] = agree
     return out
 

@@ -65,9 +65,6 @@ from jaxtex.gap.drape_features import (
 )
 from jaxtex.metrics.outline import square_outline
 
-#: gravity's structure in the screen scene: the node-weight tolerance at this g (m/s^2)
-SCREEN_G = 9.81
-
 
 def feature_function(x0, tris, grid: FeatureGrid, mold, *, spacing_m: float = 2e-3):
     """(f0, f): the host features (n_features,) of the state ``x0`` (n, 3) m on ``grid``
@@ -173,9 +170,16 @@ def screen_scene(model, seed: int, effects):
     their nominal values (module docstring)."""
     sc = model.scene(seed)
     for e in effects:
-        eff = DRAPE_EFFECTS[e]().with_params(**model.nominal_params(e))
-        sc = (eff.switched_on(sc, SCREEN_G) if e == "gravity" else eff.switched_on(sc))
+        sc = DRAPE_EFFECTS[e]().with_params(**model.nominal_params(e)).switched_on(sc)
     return sc
+
+
+def descent_sign(grad: dict, step: dict) -> bool | None:
+    """Whether a parameter ``step`` (name -> change) goes down the gradient ``grad``
+    (name -> d chi2 / d parameter, any positive scaling): -grad . step > 0; None when
+    the product is 0 (a nil gradient or step)."""
+    dot = -sum(float(grad[k]) * float(v) for k, v in step.items() if k in grad)
+    return None if dot == 0.0 else dot > 0.0
 
 
 def adjoint_screen(model, seed: int, grid: FeatureGrid, valid, L, centre, effects, *,
@@ -238,4 +242,4 @@ def adjoint_screen(model, seed: int, grid: FeatureGrid, valid, L, centre, effect
     return out
 
 
-__all__ = ["SCREEN_G", "adjoint_screen", "feature_function", "screen_scene"]
+__all__ = ["adjoint_screen", "descent_sign", "feature_function", "screen_scene"]

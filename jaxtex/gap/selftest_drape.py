@@ -248,10 +248,11 @@ def screen_points_to_truth(truth: dict, report: dict) -> bool | None:
     g = ((report.get("screen") or {}).get("effects") or {}).get(truth["effect"])
     if not g:
         return None
+    from jaxtex.gap.drape_screen import descent_sign
+
     nominal = {"ratio": 1.0}
-    dot = -sum(float(g[k]) * (float(v) - nominal.get(k, 0.0))
-               for k, v in truth["params"].items() if k in g)
-    return None if dot == 0.0 else bool(dot > 0.0)
+    return descent_sign(g, {k: float(v) - nominal.get(k, 0.0)
+                            for k, v in truth["params"].items()})
 
 
 def write_summary(out, rows, **extra) -> dict:
