@@ -80,3 +80,45 @@ def test_unit_cell_law_needs_a_fabric_spec():
 
     with pytest.raises(JaxtexError, match="unit_cell"):
         drape_scene(BAL, PROC, MOLD, shear_law="unit_cell", **TIGHT)
+
+
+def test_mosaic_scales_the_law_per_element_and_keeps_it():
+    """A mosaic keeps the material's shear law and scales its energy per element as it
+    scales A: the sheared sheet's law energy is sum_e f_e area_e W(gamma) (f_e the
+    mosaic factor), and its gradient matches the element-wise closed-form Hessian."""
+    from jaxtex.sheet.handover import uniform_material
+    from jaxtex.sheet.material import mosaic_material
+    from jaxtex.sheet.mesh import square_mesh
+    from jaxtex.sheet.shear_law import (
+        _shear_law_fn,
+        _shear_law_hessian,
+        shear_law_term,
+        with_shear_law,
+    )
+
+    mesh = square_mesh(0.08, 0.01)
+    A = jnp.array([[8559.0, 14.2, 0.0], [14.2, 8559.0, 0.0], [0.0, 0.0, 311.2]])
+    law = make_law(311.2, jam_stiffness=(2e3, 2e3), cover=(0.7, 0.7))
+    mat = with_shear_law(uniform_material(mesh.n_tris, A, 1e-4 * jnp.eye(3), 0.1), law)
+    mos = mosaic_material(mat, mesh, {"n_tiles": 2, "tile_fraction": 0.5,
+                                      "stiff_factor": 10.0, "soft_factor": 1.0})
+    assert mos.shear_law is mat.shear_law
+    fac = np.asarray(mos.A[:, 0, 0]) / 8559.0
+    np.testing.assert_allclose(np.asarray(mos.shear_scale), fac, rtol=1e-14)
+    assert set(np.round(fac, 12)) == {1.0, 10.0}
+    term = shear_law_term(mesh)
+    g = math.radians(30.0)
+    F = jnp.array([[math.cos(g / 2), math.sin(g / 2)], [math.sin(g / 2), math.cos(g / 2)]])
+    X = mesh.reference_positions()
+    x = jnp.concatenate([X[:, :2] @ F.T, X[:, 2:]], axis=1)
+    xl = x[term.conn]
+    E = jax.vmap(_shear_law_fn, in_axes=(0, 0, None, None))(xl, term.data, mos, None)
+    np.testing.assert_allclose(np.asarray(E), fac * np.asarray(mesh.area)
+                               * float(energy_density(law, g)), rtol=1e-9)
+    # the closed-form element Hessian carries the factor: it equals autodiff's
+    xp = xl + 1e-3 * jax.random.normal(jax.random.PRNGKey(0), xl.shape)
+    H = jax.vmap(_shear_law_hessian, in_axes=(0, 0, None, None))(xp, term.data, mos, None)
+    Had = jax.vmap(lambda a, d: jax.hessian(lambda y: _shear_law_fn(y, d, mos, None))(a)
+                   .reshape(9, 9))(xp, term.data)
+    np.testing.assert_allclose(np.asarray(H), np.asarray(Had), rtol=1e-7,
+                               atol=1e-9 * float(jnp.abs(Had).max()))

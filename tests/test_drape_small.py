@@ -186,7 +186,7 @@ def test_hessian_policy_changes_the_path_not_the_equilibrium():
 def test_mosaic_gradient_matches_central_fd():
     # stiff inclusions in compliant ligaments (smooth layout): jax.grad of the sag w.r.t.
     # the inclusion stiffness and the inclusion size vs central differences
-    from jaxtex.scenes.drape import mosaic_material
+    from jaxtex.sheet.material import mosaic_material
 
     kw = dict(side_m=0.06, element_m=0.01, n_steps=2, imperfection_m=1e-4, seed=1,
               rtol=1e-9, qs_inertia=1.0)

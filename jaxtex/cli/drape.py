@@ -332,7 +332,7 @@ def design_changes(scene, args):
     import equinox as eqx
 
     from jaxtex.effects.drape import Anisotropy
-    from jaxtex.scenes.drape import mosaic_material
+    from jaxtex.sheet.material import mosaic_material
 
     mat = scene.material
     for opt, v in (("--shear-ratio", args.shear_ratio), ("--anisotropy", args.anisotropy),

@@ -124,3 +124,33 @@ def plot_bias(result, path):
     b.legend()
     a.set_title(result.path, fontsize=9)
     return _save(fig, path)
+
+
+def plot_frame_study(path, panels, curves, *, title: str = ""):
+    """Shear-frame study figure: a row of final height maps (``panels``: (x (n, 3) m, tris,
+    title), one symmetric colour scale in mm) over one axis of force against shear angle
+    (``curves``: (gamma_deg, force_N, colour index, label or None))."""
+    plt = _plt()
+    fig = plt.figure(figsize=(3.1 * len(panels) + 1.0, 6.4))
+    gs = fig.add_gridspec(2, len(panels))
+    lim = max(float(np.max(np.abs(np.asarray(x)[:, 2]))) for x, _, _ in panels) * 1e3
+    tc = None
+    for k, (x, tris, label) in enumerate(panels):
+        x = np.asarray(x) * 1e3
+        ax = fig.add_subplot(gs[0, k])
+        tc = ax.tripcolor(x[:, 0], x[:, 1], np.asarray(tris), x[:, 2], shading="gouraud",
+                          cmap="RdBu_r", vmin=-lim, vmax=lim)
+        ax.set_aspect("equal")
+        ax.set_xticks([])
+        ax.set_yticks([])
+        ax.set_title(label, fontsize=7)
+    fig.colorbar(tc, ax=fig.axes, label="z (mm)", shrink=0.6)
+    ax = fig.add_subplot(gs[1, :])
+    for g, f, k, label in curves:
+        ax.plot(g, f, color=f"C{k}", lw=1.0, label=label)
+    ax.set_xlabel("shear angle (deg)")
+    ax.set_ylabel("crosshead force (N)")
+    ax.legend(fontsize=7)
+    if title:
+        fig.suptitle(title, fontsize=9)
+    return _save(fig, path)

@@ -88,7 +88,7 @@ from jaxtex.sheet.handover import (
     sheet_fields,
     uniform_material,
 )
-from jaxtex.sheet.material import SheetMaterial, lumped_mass
+from jaxtex.sheet.material import SheetMaterial, lumped_mass, mosaic_material
 from jaxtex.sheet.mesh import SheetMesh, square_mesh
 from jaxtex.solve.loadstep import step_loads
 from jaxtex.solve.newton import NewtonOptions, StepResult, minimize, warm_up
@@ -1320,20 +1320,3 @@ def drape(fabric_or_stiffness, mold: Mold | str = "punch_die", *, cut_angle_deg=
         scene = eqx.tree_at(lambda s: s.material, scene,
                             mosaic_material(scene.material, scene.mesh, mosaic))
     return solve_drape(scene, options)
-
-
-MOSAIC_KEYS = ("n_tiles", "tile_fraction", "stiff_factor", "soft_factor")
-
-
-def mosaic_material(material, mesh, m: dict):
-    """``material`` with the mosaic dict ``m`` applied (:func:`jaxtex.sheet.material.mosaic`;
-    values may be traced for gradients)."""
-    from jaxtex.sheet.material import mosaic as apply_mosaic
-
-    miss = [k for k in MOSAIC_KEYS if k not in m]
-    extra = [k for k in m if k not in MOSAIC_KEYS + ("edge_m",)]
-    if miss or extra:
-        raise JaxtexError(f"mosaic needs keys {list(MOSAIC_KEYS)} (+ optional edge_m), "
-                          f"missing {miss}, unknown {extra}")
-    return apply_mosaic(material, mesh, m["n_tiles"], m["tile_fraction"], m["stiff_factor"],
-                        m["soft_factor"], m.get("edge_m"))

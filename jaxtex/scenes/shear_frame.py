@@ -337,6 +337,8 @@ class ShearFrameResult:
     mesh: object = None
     fast_force_N: np.ndarray | None = None
     newton_iterations: int = 0
+    unconverged_steps: int = 0         # steps taken without Newton reaching newton_rtol
+    max_residual_N: float = 0.0        # the largest free-DOF force left at a taken step
     seconds: float = 0.0
     clamping: dict = field(default_factory=dict)   # FrameClamping's fields (SI)
     locking_angle_rad: float | None = None          # the law's locking angle
@@ -362,6 +364,8 @@ class ShearFrameResult:
             "clamping": dict(self.clamping),
             "imperfection": dict(self.imperfection),
             "newton_iterations": self.newton_iterations,
+            "unconverged_steps": self.unconverged_steps,
+            "max_residual_N": self.max_residual_N,
             "seconds": self.seconds,
             "not_modelled": self.not_modelled,
         }
@@ -385,6 +389,7 @@ def shear_frame(law: sl.ShearLaw, props: SheetProperties, *, frame_side=DEFAULT_
                 element_m=None, gamma_max_deg=55.0, n_steps=11, imperfection=None, seed=0,
                 out_of_plane=True, keep_states=(), eig_check=True, newton_rtol=1e-6,
                 clamping: FrameClamping | None = None, stress_free_imperfection=False,
+                mosaic: dict | None = None, newton_max_iter: int = 30,
                 verbose=False) -> ShearFrameResult:
     """Simulate the clamped specimen in the frame as a 3-D sheet (module docstring).
 
@@ -394,7 +399,8 @@ def shear_frame(law: sl.ShearLaw, props: SheetProperties, *, frame_side=DEFAULT_
     ``imperfection`` default 1e-4 * side (m), the amplitude of a smooth random seed
     (``seed``). ``out_of_plane=False`` fixes z (no wrinkling: the pure-shear reference).
     ``keep_states``: step indices whose node positions are returned. Newton converges to
-    ``newton_rtol`` of the step's initial residual (or 1e-9 N). ``clamping``: the clamps'
+    ``newton_rtol`` of the step's initial residual (or 1e-9 N), in at most 6 projected
+    and ``newton_max_iter`` full iterations per pass. ``clamping``: the clamps'
     rotational stiffness and pretension (:class:`FrameClamping`; default none of either,
     the pin-jointed, position-only boundary). The edge nodes follow x = F(gamma) Xf with Xf
     the frame's grid (the pretensioned fabric stretched onto it).
@@ -404,6 +410,9 @@ def shear_frame(law: sl.ShearLaw, props: SheetProperties, *, frame_side=DEFAULT_
     (bending measured from it, :func:`rest_shape_bending_term`), amplified as the onset
     nears where nothing pulls it flat (a tension-free sheet: a smooth, imperfect
     bifurcation); a pretension pulls it flat as well (N0 k^2 >> D k^4 at its wavelengths).
+    ``mosaic``: stiff square inclusions in the specimen, the keys of
+    :func:`jaxtex.sheet.material.mosaic_material` (n_tiles, tile_fraction, stiff_factor,
+    soft_factor); A, D and the shear law scaled per element; None: the uniform fabric.
     """
     from jaxtex.solve.loadstep import step_loads
     from jaxtex.solve.newton import NewtonOptions, minimize
@@ -415,7 +424,8 @@ def shear_frame(law: sl.ShearLaw, props: SheetProperties, *, frame_side=DEFAULT_
     if int(n_steps) < 2:
         raise JaxtexError(f"n_steps = {n_steps!r}, expected an integer >= 2")
     t0 = time.perf_counter()
-    problem, params, mesh, X, bnd = _sheet_problem(law, props, L, element_m, clamping)
+    problem, params, mesh, X, bnd = _sheet_problem(law, props, L, element_m, clamping,
+                                                   mosaic)
     lock = float(sl.locking_angle(law))
     fixed = np.zeros((mesh.n_nodes, 3), bool)
     fixed[bnd] = True
@@ -430,7 +440,8 @@ def shear_frame(law: sl.ShearLaw, props: SheetProperties, *, frame_side=DEFAULT_
                   for t in problem.terms))
     x = np.concatenate([X, z0[:, None]], axis=1)
     opts_descend = NewtonOptions(rtol=newton_rtol, atol=1e-9, max_iter=6, project=True)
-    opts = NewtonOptions(rtol=newton_rtol, atol=1e-9, max_iter=30, project=False)
+    opts = NewtonOptions(rtol=newton_rtol, atol=1e-9, max_iter=int(newton_max_iter),
+                         project=False)
     gammas = np.linspace(0.0, math.radians(gamma_max_deg), int(n_steps) + 1)
     forces, amps, eigs, its, states = [0.0], [float(np.max(np.abs(z0)))], [], 0, {}
     zfree = np.zeros((mesh.n_nodes, 3), bool)
@@ -444,7 +455,8 @@ def shear_frame(law: sl.ShearLaw, props: SheetProperties, *, frame_side=DEFAULT_
     eig_check = eig_check and out_of_plane
     if eig_check:
         eigs.append(flat_min_eig(0.0))
-    st = {"x": x, "Fprev": np.eye(2), "k": 1, "its": 0}
+    st = {"x": x, "Fprev": np.eye(2), "k": 1, "its": 0, "unconverged": 0,
+          "residual": 0.0}
 
     def attempt(t_prev, t_try, final):
         k = st["k"]
@@ -480,6 +492,10 @@ def shear_frame(law: sl.ShearLaw, props: SheetProperties, *, frame_side=DEFAULT_
         if not res.converged:
             res = minimize(problem, res.x, params, fixed_mask=fixed, options=opts)
             st["its"] += res.iterations
+        # a step Newton does not converge is still taken (the branch search goes on from
+        # it) when its energy is finite; the result counts such steps
+        st["unconverged"] += not res.converged
+        st["residual"] = max(st["residual"], float(res.residual_norm))
         return bool(res.converged or np.isfinite(res.energy)), (res, Fk)
 
     def accept(t_prev, t_try, payload, cut, reached):
@@ -529,7 +545,9 @@ def shear_frame(law: sl.ShearLaw, props: SheetProperties, *, frame_side=DEFAULT_
         onset_travel_m=None if onset is None else float(travel_of_angle(onset, L)),
         onset_gamma_growth_rad=onset_growth, stages=stages, states=states, mesh=mesh,
         fast_force_N=np.asarray(fast_force(law, jnp.asarray(d), L, lf)),
-        newton_iterations=its, seconds=time.perf_counter() - t0,
+        newton_iterations=its, unconverged_steps=int(st["unconverged"]),
+        max_residual_N=st["residual"],
+        seconds=time.perf_counter() - t0,
         clamping={"rotation_stiffness_N": float(_clamp(clamping).rotation_stiffness_N),
                   "pretension_N_per_m": float(_clamp(clamping).pretension_N_per_m)},
         locking_angle_rad=lock,
@@ -627,7 +645,7 @@ def _refine_root(fn, gam, eigs, n_bisect=10):
     return 0.5 * (lo + hi)
 
 
-def _sheet_problem(law, props, frame_side, element_m, clamping=None):
+def _sheet_problem(law, props, frame_side, element_m, clamping=None, mosaic=None):
     """(problem, params, reference mesh, frame positions Xf (n, 2), boundary nodes).
 
     The frame's square grid (side L, element h) gives the positions Xf the clamped fabric
@@ -639,9 +657,10 @@ def _sheet_problem(law, props, frame_side, element_m, clamping=None):
     compiled gradient sums the other terms in another order (measured: forces 2e-15
     relative off), and the nominal model is to stay bit-identical; the 3-D path is a host
     Newton solve (not traced), and k -> 0 is continuous (tests/test_shear_frame_stages.py).
+    ``mosaic``: :func:`jaxtex.sheet.material.mosaic_material`'s dict, or None.
     """
     from jaxtex.sheet.energy import bending_term, membrane_term
-    from jaxtex.sheet.material import from_entries
+    from jaxtex.sheet.material import from_entries, mosaic_material
     from jaxtex.sheet.mesh import mesh_from_arrays, square_mesh
     from jaxtex.sheet.shear_law import shear_law_term, with_shear_law
     from jaxtex.solve.problem import Problem
@@ -662,6 +681,8 @@ def _sheet_problem(law, props, frame_side, element_m, clamping=None):
     mesh = mesh_from_arrays(Xf / lam, np.asarray(grid.tris))
     mat = with_shear_law(from_entries(mesh, props.a1111, props.a2222, 1.0, props.a1122,
                                       props.d11, props.d22, props.areal_density), law)
+    if mosaic is not None:
+        mat = mosaic_material(mat, mesh, mosaic)
     params = {"material": mat, "clamp_rotation_N": jnp.asarray(k_rot)}
     bnd = mesh.boundary_nodes()
     hf = L / max(1, int(round(L / h)))

@@ -12,7 +12,7 @@ import jax.numpy as jnp
 
 from jaxtex._types import Points3, Scalar
 from jaxtex.sheet.bending import bending_element_energy, bending_element_matrix
-from jaxtex.sheet.material import SheetMaterial
+from jaxtex.sheet.material import SheetMaterial, element_field
 from jaxtex.sheet.membrane import membrane_element_energy, membrane_psd_hessian, rotation
 from jaxtex.sheet.mesh import SheetMesh
 from jaxtex.solve.problem import ElementTerm, Problem
@@ -31,8 +31,7 @@ def material_of(params) -> SheetMaterial:
 def element_angle(mat: SheetMaterial, e):
     """Yarn (warp) angle of element ``e`` (rad): the material's scalar cut angle, or its
     per-element field (t,) (yarn misalignment)."""
-    a = mat.cut_angle_rad
-    return a if jnp.ndim(a) == 0 else a[e]
+    return element_field(mat.cut_angle_rad, e)
 
 
 def membrane_data(mesh: SheetMesh) -> dict:

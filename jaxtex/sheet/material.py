@@ -35,13 +35,22 @@ class SheetMaterial(eqx.Module):
     field (t,) for a yarn misalignment field (the element terms of
     :mod:`jaxtex.sheet.energy` accept both). ``shear_law``: None (the membrane's linear
     a1212 carries the shear) or a :class:`~jaxtex.unitcell.shear.ShearLaw` of the whole
-    sheet, set by :func:`jaxtex.sheet.shear_law.with_shear_law` (which zeroes a1212)."""
+    sheet, set by :func:`jaxtex.sheet.shear_law.with_shear_law` (which zeroes a1212).
+    ``shear_scale``: the factor on that law's energy, a scalar (1: the law as it is) or a
+    per-element field (t,) (a mosaic of stiff inclusions scales the law as it scales A)."""
 
     A: Float[Array, "t 3 3"]
     D: Float[Array, "t 3 3"]
     areal_density: Float[Array, " t"]
     cut_angle_rad: Float[Array, "*t"]
     shear_law: Any = None
+    shear_scale: Float[Array, "*t"] | float = 1.0
+
+
+def element_field(value, e):
+    """A material field's value on element(s) ``e``: the scalar itself, or ``value[e]`` of
+    a per-element field (t,)."""
+    return value if jnp.ndim(value) == 0 else value[e]
 
 
 def tensor_to_voigt(C) -> jnp.ndarray:
@@ -130,7 +139,9 @@ def mosaic(material: SheetMaterial, mesh: SheetMesh, n_tiles: int, tile_fraction
 
     The mesh bounding box is divided into ``n_tiles`` x ``n_tiles`` tiles; a centred square
     of side ``tile_fraction`` x tile size in each tile is an inclusion whose A and D are
-    multiplied by ``stiff_factor``; the rest (ligaments) by ``soft_factor``. Elements are
+    multiplied by ``stiff_factor``; the rest (ligaments) by ``soft_factor``; a unit-cell
+    shear law (``material.shear_law``) is kept and its energy scaled alike per element
+    (``shear_scale``), so the shear stiffness of every element moves with its A. Elements are
     assigned by centroid; with ``edge_m`` (m) the inclusion indicator is smoothed over that
     width (product of logistic steps), so the layout (``tile_fraction``) is differentiable
     as well as the factors. ``tile_fraction``, ``stiff_factor`` and ``soft_factor`` may be
@@ -161,7 +172,25 @@ def mosaic(material: SheetMaterial, mesh: SheetMesh, n_tiles: int, tile_fraction
         D=material.D * fac[:, None, None],
         areal_density=material.areal_density,
         cut_angle_rad=material.cut_angle_rad,
+        shear_law=material.shear_law,
+        shear_scale=material.shear_scale * fac,
     )
+
+
+MOSAIC_KEYS = ("n_tiles", "tile_fraction", "stiff_factor", "soft_factor")
+
+
+def mosaic_material(material: SheetMaterial, mesh: SheetMesh, m: dict) -> SheetMaterial:
+    """``material`` with the mosaic dict ``m`` (the arguments of :func:`mosaic` by name:
+    n_tiles, tile_fraction, stiff_factor, soft_factor[, edge_m]) applied; values may be
+    traced for gradients. Raises JaxtexError naming missing or unknown keys."""
+    miss = [k for k in MOSAIC_KEYS if k not in m]
+    extra = [k for k in m if k not in MOSAIC_KEYS + ("edge_m",)]
+    if miss or extra:
+        raise JaxtexError(f"mosaic needs keys {list(MOSAIC_KEYS)} (+ optional edge_m), "
+                          f"missing {miss}, unknown {extra}")
+    return mosaic(material, mesh, m["n_tiles"], m["tile_fraction"], m["stiff_factor"],
+                  m["soft_factor"], m.get("edge_m"))
 
 
 def lumped_mass(mesh: SheetMesh, material: SheetMaterial) -> jnp.ndarray:

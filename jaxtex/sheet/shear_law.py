@@ -18,7 +18,7 @@ import equinox as eqx
 import jax
 import jax.numpy as jnp
 
-from jaxtex.sheet.material import SheetMaterial
+from jaxtex.sheet.material import SheetMaterial, element_field
 from jaxtex.unitcell import shear as sl
 
 
@@ -52,13 +52,14 @@ def shear_angle(xl, Dm_inv, cut_angle_rad):
 
 
 def _shear_law_fn(xl, d, params, load):
-    """area * W(gamma) of one triangle (J), the law of the params' material."""
+    """area * s * W(gamma) of one triangle (J), the law of the params' material, s its
+    ``shear_scale`` on the element."""
     from jaxtex.sheet.energy import material_of
 
     mat = material_of(params)
-    ang = mat.cut_angle_rad
-    ang = ang[d["eid"]] if jnp.ndim(ang) else ang
-    return d["area"] * sl.energy_density(mat.shear_law, shear_angle(xl, d["Dm_inv"], ang))
+    ang = element_field(mat.cut_angle_rad, d["eid"])
+    area = d["area"] * element_field(mat.shear_scale, d["eid"])
+    return area * sl.energy_density(mat.shear_law, shear_angle(xl, d["Dm_inv"], ang))
 
 
 def _shear_law_hessian(xl, d, params, load):
@@ -246,11 +247,11 @@ def _tangent_basis(xl, d, params):
     from jaxtex.sheet.membrane import rotation
 
     mat = material_of(params)
-    ang = mat.cut_angle_rad
-    ang = ang[d["eid"]] if jnp.ndim(ang) else ang
+    ang = element_field(mat.cut_angle_rad, d["eid"])
     E = jnp.array([[-1.0, -1.0], [1.0, 0.0], [0.0, 1.0]])
     B = _mm(_mm(E, d["Dm_inv"]), rotation(ang))
-    return B, _mm(B.T, xl).reshape(6), mat.shear_law, d["area"]
+    area = d["area"] * element_field(mat.shear_scale, d["eid"])
+    return B, _mm(B.T, xl).reshape(6), mat.shear_law, area
 
 
 def _tangent_map(xl, d, params):
