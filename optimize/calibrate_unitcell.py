@@ -1,6 +1,7 @@
 """Calibrate the unit-cell model constants once on sample A's published A_hom.
 
-Run: ``python -m optimize.calibrate_unitcell [--iterations N] [--out PATH] [--dry-run]``.
+Run: ``python -m optimize.calibrate_unitcell [--iterations N] [--out PATH] [--dry-run]
+[--fit-normal-stiffness]``.
 
 Fitted (log space, optax L-BFGS through :func:`jaxtex.unitcell.homogenize`):
 
@@ -33,7 +34,15 @@ interchange): it is reproduced only near the solid-section bound. The record sta
 the predicted a1122, its error, a1122 at the two bending bounds and the coupling that
 a1122 alone would imply (``a1122_at_bending_bounds``), so the conflict stays visible.
 
-Misfit: ``sum_k log(a_k / a_k,ref)^2`` over a1111, a2222, a1212. The result, the
+``--fit-normal-stiffness`` (the alternative, not the package's calibration; written to
+``benchmarks/results/calibration_normal_stiffness.json`` unless ``--out`` says
+otherwise): the normal stiffness is fitted as well, on all four entries. a1122 falls with
+a softer crossover (the crimp interchange goes through the contact), and a1212 depends
+on friction x normal stiffness, so the fit softens the contact and raises the friction
+parameter by the same factor; the record carries samples B-G under both sets of
+constants (``predictions``).
+
+Misfit: ``sum_k log(a_k / a_k,ref)^2`` over a1111, a2222, a1212 (and a1122). The result, the
 relative errors of all four entries, sample A's bending entries, the optimizer, the
 iterations and the date go to ``jaxtex/data/unitcell_calibration.json``, which
 :func:`jaxtex.fabric.preset` reads. Samples B-G are then predictions.
@@ -59,7 +68,13 @@ FIXED = {"normal_stiffness_factor": 1e-3, "bending_coupling": 0.15}
 KEYS = ("a1111", "a2222", "a1212", "a1122")
 FITTED_KEYS = ("a1111", "a2222", "a1212")
 START = {"modulus_factor": 1.0 / 139.0, "friction": 0.05}
-OUT = Path(__file__).resolve().parents[1] / "jaxtex" / "data" / "unitcell_calibration.json"
+#: the alternative's start: near the four-entry optimum found by a scan of the normal
+#: stiffness (a1122 = 12.5 N/m at 5e-7, 23.9 at 1e-6)
+START_NORMAL = {"modulus_factor": 0.0078, "friction": 100.0, "normal_stiffness_factor": 5e-7}
+ROOT = Path(__file__).resolve().parents[1]
+OUT = ROOT / "jaxtex" / "data" / "unitcell_calibration.json"
+OUT_NORMAL = ROOT / "benchmarks" / "results" / "calibration_normal_stiffness.json"
+CONSTANTS = ("modulus_factor", "friction", "normal_stiffness_factor")
 
 
 def _entries(h):
@@ -69,12 +84,23 @@ def _entries(h):
 
 def _with(base, logp, coupling=FIXED["bending_coupling"]):
     p = {k: jnp.exp(v) for k, v in logp.items()}
+    k_n = p.get("normal_stiffness_factor", jnp.float64(FIXED["normal_stiffness_factor"]))
     return eqx.tree_at(
         lambda f: (f.modulus_factor, f.friction, f.normal_stiffness_factor, f.bending_coupling),
-        base,
-        (p["modulus_factor"], p["friction"], jnp.float64(FIXED["normal_stiffness_factor"]),
-         jnp.float64(coupling)),
-    )
+        base, (p["modulus_factor"], p["friction"], k_n, jnp.float64(coupling)))
+
+
+def predictions(constants: dict) -> dict:
+    """A_hom entries (N/m) and d11 (N*m) of samples B-G at ``constants`` (the fields of
+    :data:`CONSTANTS`)."""
+    out = {}
+    for s in "BCDEFG":
+        fab = eqx.tree_at(lambda f: tuple(getattr(f, k) for k in CONSTANTS), preset(s),
+                          tuple(jnp.float64(constants[k]) for k in CONSTANTS))
+        h = homogenize(fab)
+        out[s] = {**{k: float(v) for k, v in zip(KEYS, _entries(h), strict=True)},
+                  "d11": float(h.D[0, 0, 0, 0])}
+    return out
 
 
 def a1122_vs_coupling(fab, target, iterations=40) -> dict:
@@ -97,18 +123,25 @@ def a1122_vs_coupling(fab, target, iterations=40) -> dict:
             "implied_bending_coupling": implied}
 
 
-def calibrate(iterations: int = 60, tol: float = 1e-12, verbose: bool = True) -> dict:
-    """Fit the constants; returns the JSON-ready record (does not write it)."""
+def calibrate(iterations: int = 60, tol: float = 1e-12, verbose: bool = True,
+              fit_normal_stiffness: bool = False) -> dict:
+    """Fit the constants; returns the JSON-ready record (does not write it). With
+    ``fit_normal_stiffness`` the normal stiffness is fitted too, on all four entries
+    (module docstring)."""
     base = preset("A")
     ref = reference_A()
     target = jnp.array([ref[f"{k}_N_per_m"] for k in KEYS])
-    fit = jnp.array([k in FITTED_KEYS for k in KEYS])
+    fitted_keys = KEYS if fit_normal_stiffness else FITTED_KEYS
+    fit = jnp.array([k in fitted_keys for k in KEYS])
+    fixed = ({"bending_coupling": FIXED["bending_coupling"]} if fit_normal_stiffness
+             else FIXED)
+    start = START_NORMAL if fit_normal_stiffness else START
 
     def loss(logp):
         r = jnp.log(_entries(homogenize(_with(base, logp))) / target)
         return jnp.sum(jnp.where(fit, r, 0.0) ** 2)
 
-    logp = {k: jnp.log(jnp.float64(v)) for k, v in START.items()}
+    logp = {k: jnp.log(jnp.float64(v)) for k, v in start.items()}
     opt = optax.lbfgs()
     state = opt.init(logp)
     vg = optax.value_and_grad_from_state(loss)
@@ -127,11 +160,11 @@ def calibrate(iterations: int = 60, tol: float = 1e-12, verbose: bool = True) ->
     h = homogenize(fab)
     got = _entries(h)
     values = {k: float(jnp.exp(v)) for k, v in logp.items()}
-    values.update(FIXED)
-    return {
+    values.update(fixed)
+    rec = {
         "values": values,
-        "fixed": sorted(FIXED),
-        "fitted_entries": list(FITTED_KEYS),
+        "fixed": sorted(fixed),
+        "fitted_entries": list(fitted_keys),
         "bending_coupling_basis": (
             "assumed, not fitted: no published measured bending rigidity of a comparable "
             "dry glass woven was found; the median of a log-uniform prior between the "
@@ -154,20 +187,40 @@ def calibrate(iterations: int = 60, tol: float = 1e-12, verbose: bool = True) ->
         "date_utc": datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ"),
         "jax_version": jax.__version__,
     }
+    if fit_normal_stiffness:
+        from jaxtex.unitcell.homogenize import cell_sections
+
+        sec = cell_sections(fab)
+        e_solid = 0.5 * float(sec["warp"]["E_solid"] + sec["weft"]["E_solid"])
+        rec["contact_modulus_Pa"] = {
+            "fitted": values["normal_stiffness_factor"] * e_solid,
+            "package": FIXED["normal_stiffness_factor"] * e_solid,
+            "basis": "normal_stiffness_factor x E_solid, the yarns' solid-equivalent "
+                     "axial modulus (roving EA / section area) that scales the crossing's "
+                     "normal spring (jaxtex/unitcell/contact.py)"}
+        package = json.loads(OUT.read_text())["values"]
+        rec["predictions"] = {"package_constants": predictions(package),
+                              "these_constants": predictions(values)}
+    return rec
 
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--iterations", type=int, default=60)
-    ap.add_argument("--out", type=Path, default=OUT)
+    ap.add_argument("--out", type=Path, default=None,
+                    help=f"default {OUT.relative_to(ROOT)} ({OUT_NORMAL.relative_to(ROOT)} "
+                    "with --fit-normal-stiffness)")
     ap.add_argument("--dry-run", action="store_true", help="print, do not write the JSON")
+    ap.add_argument("--fit-normal-stiffness", action="store_true",
+                    help="the alternative: fit the normal stiffness too, on all 4 entries")
     args = ap.parse_args(argv)
-    rec = calibrate(args.iterations)
+    rec = calibrate(args.iterations, fit_normal_stiffness=args.fit_normal_stiffness)
     text = json.dumps(rec, indent=2)
     print(text)
+    out = args.out or (OUT_NORMAL if args.fit_normal_stiffness else OUT)
     if not args.dry_run:
-        args.out.write_text(text + "\n")
-        print(f"wrote {args.out}")
+        out.write_text(text + "\n")
+        print(f"wrote {out}")
     return 0
 
 

@@ -184,3 +184,20 @@ def test_directional_stiffness_closed_form(hA):
     np.testing.assert_allclose(directional_stiffness(A, t), expect, rtol=1e-10)
     # petal shape: 45 deg far below the axes because shear is far below tension
     assert float(directional_stiffness(A, np.pi / 4)) < 0.2 * a11
+
+
+def test_a1122_goes_through_the_contact_and_a1212_through_friction_times_stiffness():
+    """The crossover's tangential springs are friction x normal stiffness (Robin
+    regularisation), so a1212 stays put when the normal stiffness falls by 1000x and the
+    friction parameter rises by as much; the crimp interchange that sets a1122 goes
+    through the normal spring, so a1122 falls with it (the reason the four-entry fit of
+    optimize/calibrate_unitcell.py --fit-normal-stiffness softens the contact)."""
+    base = preset("A")
+    k, mu = float(base.normal_stiffness_factor), float(base.friction)
+    h0 = homogenized_dict(homogenize(base))
+    h1 = homogenized_dict(homogenize(_set(base, normal_stiffness_factor=k * 1e-3,
+                                          friction=mu * 1e3)))
+    assert h1["a1212_N_per_m"] == pytest.approx(h0["a1212_N_per_m"], rel=1e-2)
+    assert h1["a1122_N_per_m"] < 0.1 * h0["a1122_N_per_m"]
+    # the yarns' own stretch barely notices the contact (within 4 %)
+    assert h1["a1111_N_per_m"] == pytest.approx(h0["a1111_N_per_m"], rel=4e-2)
