@@ -18,7 +18,8 @@ from tests.test_case import SPEC_EXAMPLE
     [(["drape", "--element", "2cm"], "punch_radius/10"),
      (["drape", "--element", "five"], "--element"),
      (["drape", "--steps", "0"], "--steps"),
-     (["drape", "--newton", "magic"], "--newton")],
+     (["drape", "--newton", "magic"], "--newton"),
+     (["drape", "--max-frictionless-slip", "-1mm"], "--max-frictionless-slip")],
 )
 def test_bad_args_exit_2(capsys, argv, word):
     assert main(argv) == 2

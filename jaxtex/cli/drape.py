@@ -99,6 +99,11 @@ def add_scene_options(p, *, cut=0.0, offset="0,0", physics="experiment", tool_fr
                    help="friction passes stop once the normal forces used and those of "
                    "the solution differ by at most this fraction of their total "
                    "(default 0.05)")
+    p.add_argument("--max-frictionless-slip", default=None, metavar="LENGTH",
+                   help="cut a press step back (down to 1/32 of a load increment) while "
+                   "its new tool contacts slide farther than this without friction, e.g. "
+                   "1mm (the friction term lags the step's starting normal forces; "
+                   "default: no limit)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(default_cut=cut, default_tool_friction=tool_friction,
                    default_gravity=gravity)
@@ -294,11 +299,17 @@ def _sphere_mold(args, geo, bhp):
 
 def run(args) -> int:
     from jaxtex.scenes.drape import DrapeOptions, drape_scene, solve_drape
+    from jaxtex.units import parse_length
 
+    slip = getattr(args, "max_frictionless_slip", None)
+    slip_m = None if slip is None else parse_length(slip, "--max-frictionless-slip")
     d = scene_inputs(args)
     scene = design_changes(drape_scene(d["fabric"], d["process"], d["mold"],
                                        **d["scene_kw"]), args)
-    res = solve_drape(scene, DrapeOptions(progress=not args.quiet, hessian=args.newton))
+    res = solve_drape(scene, DrapeOptions(progress=not args.quiet, hessian=args.newton,
+                                          max_frictionless_slip_m=slip_m))
+    if slip_m is not None:
+        res.settings["max_frictionless_slip_limit_m"] = slip_m
     design = {k: getattr(args, k) for k in DESIGN_OPTIONS if getattr(args, k) is not None}
     if design:
         res.settings["design"] = design
