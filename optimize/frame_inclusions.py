@@ -24,6 +24,10 @@ Per member, on the final state (x (n, 3) deformed, m):
   (45 - gamma / 2 deg);
 * ``yarn_aligned_share``: the weight share of triangles whose crest direction is nearer
   the yarns' angle than both 0 and 90 deg;
+* ``wavelength_m``: the dominant wavelength of z across the pulled diagonal through the
+  centre (:func:`across_crest_wavelength`), to hold against the tension-field estimate
+  lambda = (8 L^2 D / T)^(1/4) of a sheared panel (Wong and Pellegrino 2006, with
+  Poisson's ratio 0; L the side, T the diagonal tension);
 * ``force_N``: the crosshead force at every step; ``unconverged_steps`` and
   ``max_residual_N`` (steps Newton left above its tolerance, the largest force left).
 
@@ -128,16 +132,46 @@ def crest_statistics(x, tris, F) -> dict:
             "yarn_aligned_share": float(w[near_yarn].sum() / w.sum())}
 
 
+def across_crest_wavelength(x, tris, F, n: int = 512) -> float | None:
+    """The dominant wavelength (m) of z along the line through the centre normal to the
+    pulled diagonal (across the crests of tension-field wrinkles), over the middle half
+    of the sheet: the peak of the periodogram of z linearly interpolated at ``n``
+    points, mean removed; None for a flat sheet."""
+    from matplotlib.tri import LinearTriInterpolator, Triangulation
+
+    x = np.asarray(x, float)
+    vals, vecs = np.linalg.eigh(F @ F.T)
+    pull = vecs[:, np.argmax(vals)]
+    across = np.array([-pull[1], pull[0]])
+    c = x[:, :2].mean(axis=0)
+    half = 0.25 * float(np.ptp(x[:, :2] @ across))
+    s = np.linspace(-half, half, n)
+    pts = c + s[:, None] * across
+    z = LinearTriInterpolator(Triangulation(x[:, 0], x[:, 1], np.asarray(tris)),
+                              x[:, 2])(pts[:, 0], pts[:, 1])
+    z = np.asarray(np.ma.filled(z, np.nan))
+    ok = np.isfinite(z)
+    if ok.sum() < 8 or float(np.ptp(z[ok])) == 0.0:
+        return None
+    z = np.where(ok, z - z[ok].mean(), 0.0)
+    power = np.abs(np.fft.rfft(z * np.hanning(n), 8 * n)) ** 2
+    freq = np.fft.rfftfreq(8 * n, d=float(s[1] - s[0]))
+    k = 1 + int(np.argmax(power[1:]))
+    return float(1.0 / freq[k])
+
+
 def member_metrics(x, tris, gamma_rad: float) -> dict:
     """The fold statistics of one final state (module docstring)."""
     from jaxtex.scenes.shear_frame import _frame_F
 
     regions = fold_regions(x, tris)
     total = sum(regions)
+    F = _frame_F(gamma_rad)
     return {"fold_count": len(regions),
             "dominant_fold_share": regions[0] / total if total > 0 else None,
             "amplitude_m": float(np.max(np.abs(np.asarray(x)[:, 2]))),
-            **crest_statistics(x, tris, _frame_F(gamma_rad))}
+            "wavelength_m": across_crest_wavelength(x, tris, F),
+            **crest_statistics(x, tris, F)}
 
 
 def _options(sample, element_m, gamma_max_deg, n_steps) -> dict:
@@ -174,8 +208,10 @@ def run_member(n: int, seed: int, options: dict, law, props):
     return rec, x, np.asarray(r.mesh.tris)
 
 
-STAT_KEYS = ("fold_count", "dominant_fold_share", "amplitude_m", "crest_angle_deg",
-             "yarn_aligned_share", "onset_gamma_growth_deg")
+METRIC_KEYS = ("fold_count", "dominant_fold_share", "amplitude_m", "wavelength_m",
+               "crest_angle_deg", "yarn_angle_deg", "yarn_aligned_share")
+STAT_KEYS = ("fold_count", "dominant_fold_share", "amplitude_m", "wavelength_m",
+             "crest_angle_deg", "yarn_aligned_share", "onset_gamma_growth_deg")
 
 
 def run_frame_study(out, *, inclusions=INCLUSIONS, seeds: int = 3, sample: str = "A",
@@ -224,6 +260,12 @@ def run_frame_study(out, *, inclusions=INCLUSIONS, seeds: int = 3, sample: str =
                         f"{rec['dominant_fold_share']:.2f}, crest {rec['crest_angle_deg']:.1f}"
                         " deg" if rec["status"] == "completed" else rec["error"])
                         + f" ({rec['seconds']:.0f} s)", flush=True)
+            if rec["status"] == "completed" and any(k not in rec for k in METRIC_KEYS):
+                # a member run before a metric existed: from its saved final state
+                d = np.load(path.with_suffix(".npz"))
+                rec.update(member_metrics(d["x"], d["tris"], math.radians(
+                    options["gamma_max_deg"])))
+                write_json_atomic(path, rec)
             members.append(rec)
         done = [m for m in members if m["status"] == "completed"]
         cells.append({"inclusions": n, "members": members, "completed": len(done),
