@@ -3,6 +3,7 @@
     jaxtex study shear --out DIR [--seeds 3] [--workers N] [drape options...]
     jaxtex study anisotropy|bending|inclusions|sphere|sphere-bending --out DIR ...
     jaxtex study inclusions-frame --out DIR [--seeds 3] [--sample A] [--element 5mm]
+                                 [--steps 8]
 
 Studies (optimize/studies.py): ``shear`` a1212/a1111 (3/1000, 1/1000, 3/10000) x cut
 angle 0/10/20/30 deg; ``anisotropy`` a1111/a2222 x 1/2/4 x cut angle; ``bending`` D x
@@ -67,13 +68,15 @@ def _run_frame_study(args, options: dict) -> int:
     from jaxtex.units import parse_length
     from optimize.frame_inclusions import run_frame_study, study_table
 
-    extra = sorted(set(options) - {"sample", "element"})
+    extra = sorted(set(options) - {"sample", "element", "steps"})
     if extra:
         raise JaxtexError(f"study {FRAME_STUDY}: options {extra} do not apply (it takes "
-                          "--seeds, --sample, --element)")
+                          "--seeds, --sample, --element, --steps)")
     kw = {"sample": str(options.get("sample", "A"))}
     if "element" in options:
         kw["element_m"] = parse_length(options["element"], "--element")
+    if "steps" in options:
+        kw["n_steps"] = integer("--steps", options["steps"], minimum=2)
     rep = run_frame_study(args.out, seeds=integer("--seeds", args.seeds),
                           retry_failed=args.retry_failed, progress=not args.quiet, **kw)
     print_table(*study_table(rep))
