@@ -132,23 +132,25 @@ def crest_statistics(x, tris, F) -> dict:
             "yarn_aligned_share": float(w[near_yarn].sum() / w.sum())}
 
 
-def across_crest_wavelength(x, tris, F, n: int = 512) -> float | None:
+def across_crest_wavelength(x, X, tris, F, n: int = 512) -> float | None:
     """The dominant wavelength (m) of z along the line through the centre normal to the
     pulled diagonal (across the crests of tension-field wrinkles), over the middle half
-    of the sheet: the peak of the periodogram of z linearly interpolated at ``n``
-    points, mean removed; None for a flat sheet."""
+    of the sheet: the peak of the periodogram of z at ``n`` points, mean removed; None
+    for a flat sheet. The points lie on the deformed line; z is interpolated linearly on
+    the reference mesh ``X`` (n, 2) at F^-1 of them (a folded sheet's top view is no
+    valid triangulation)."""
     from matplotlib.tri import LinearTriInterpolator, Triangulation
 
-    x = np.asarray(x, float)
+    x, X = np.asarray(x, float), np.asarray(X, float)[:, :2]
     vals, vecs = np.linalg.eigh(F @ F.T)
     pull = vecs[:, np.argmax(vals)]
     across = np.array([-pull[1], pull[0]])
     c = x[:, :2].mean(axis=0)
     half = 0.25 * float(np.ptp(x[:, :2] @ across))
     s = np.linspace(-half, half, n)
-    pts = c + s[:, None] * across
-    z = LinearTriInterpolator(Triangulation(x[:, 0], x[:, 1], np.asarray(tris)),
-                              x[:, 2])(pts[:, 0], pts[:, 1])
+    ref = (c + s[:, None] * across) @ np.linalg.inv(F).T
+    z = LinearTriInterpolator(Triangulation(X[:, 0], X[:, 1], np.asarray(tris)),
+                              x[:, 2])(ref[:, 0], ref[:, 1])
     z = np.asarray(np.ma.filled(z, np.nan))
     ok = np.isfinite(z)
     if ok.sum() < 8 or float(np.ptp(z[ok])) == 0.0:
@@ -160,8 +162,9 @@ def across_crest_wavelength(x, tris, F, n: int = 512) -> float | None:
     return float(1.0 / freq[k])
 
 
-def member_metrics(x, tris, gamma_rad: float) -> dict:
-    """The fold statistics of one final state (module docstring)."""
+def member_metrics(x, X, tris, gamma_rad: float) -> dict:
+    """The fold statistics of one final state x (n, 3) (module docstring); X (n, 2) the
+    reference positions."""
     from jaxtex.scenes.shear_frame import _frame_F
 
     regions = fold_regions(x, tris)
@@ -170,7 +173,7 @@ def member_metrics(x, tris, gamma_rad: float) -> dict:
     return {"fold_count": len(regions),
             "dominant_fold_share": regions[0] / total if total > 0 else None,
             "amplitude_m": float(np.max(np.abs(np.asarray(x)[:, 2]))),
-            "wavelength_m": across_crest_wavelength(x, tris, F),
+            "wavelength_m": across_crest_wavelength(x, X, tris, F),
             **crest_statistics(x, tris, F)}
 
 
@@ -183,9 +186,9 @@ def _options(sample, element_m, gamma_max_deg, n_steps) -> dict:
             "soft_factor": 1.0, "newton_max_iter": NEWTON_MAX_ITER}
 
 
-def run_member(n: int, seed: int, options: dict, law, props):
-    """One frame with n x n inclusions and imperfection ``seed``: (record, final x (n, 3)
-    m, triangles (t, 3))."""
+def run_member(n: int, seed: int, options: dict, law, props, state_path) -> dict:
+    """One frame with n x n inclusions and imperfection ``seed``: its record; the final
+    state (x (n, 3) m, reference X (n, 2), triangles) saved to ``state_path`` (.npz)."""
     from jaxtex.scenes.shear_frame import shear_frame
 
     mosaic = None if n == 0 else {"n_tiles": n, "tile_fraction": options["tile_fraction"],
@@ -197,15 +200,18 @@ def run_member(n: int, seed: int, options: dict, law, props):
                     n_steps=options["n_steps"], seed=seed, mosaic=mosaic, eig_check=False,
                     newton_max_iter=options["newton_max_iter"])
     x = r.states[len(r.gamma_rad) - 1]
+    X, tris = np.asarray(r.mesh.X)[:, :2], np.asarray(r.mesh.tris)
+    # the solved state first, so that a failing statistic loses no solve
+    np.savez(state_path, x=x, X=X, tris=tris)
     rec = {"inclusions": n, "seed": seed, "options": options, "status": "completed",
-           **member_metrics(x, r.mesh.tris, float(r.gamma_rad[-1])),
+           **member_metrics(x, X, tris, float(r.gamma_rad[-1])),
            "gamma_deg": np.degrees(r.gamma_rad).tolist(), "force_N": r.force_N.tolist(),
            "onset_gamma_growth_deg": (None if r.onset_gamma_growth_rad is None
                                       else math.degrees(r.onset_gamma_growth_rad)),
            "newton_iterations": r.newton_iterations,
            "unconverged_steps": r.unconverged_steps, "max_residual_N": r.max_residual_N,
            "triangles": int(r.mesh.n_tris), "seconds": time.perf_counter() - t0}
-    return rec, x, np.asarray(r.mesh.tris)
+    return rec
 
 
 METRIC_KEYS = ("fold_count", "dominant_fold_share", "amplitude_m", "wavelength_m",
@@ -245,8 +251,7 @@ def run_frame_study(out, *, inclusions=INCLUSIONS, seeds: int = 3, sample: str =
                     law, props = frame_inputs(sample)
                 t0 = time.perf_counter()
                 try:
-                    rec, x, tris = run_member(n, s, options, law, props)
-                    np.savez(path.with_suffix(".npz"), x=x, tris=tris)
+                    rec = run_member(n, s, options, law, props, path.with_suffix(".npz"))
                 except JaxtexError as e:  # a failed solve: recorded, the others go on
                     rec = {"inclusions": n, "seed": s, "options": options,
                            "status": "failed", "error": str(e),
@@ -263,7 +268,8 @@ def run_frame_study(out, *, inclusions=INCLUSIONS, seeds: int = 3, sample: str =
             if rec["status"] == "completed" and any(k not in rec for k in METRIC_KEYS):
                 # a member run before a metric existed: from its saved final state
                 d = np.load(path.with_suffix(".npz"))
-                rec.update(member_metrics(d["x"], d["tris"], math.radians(
+                X = d["X"] if "X" in d else _frame_mesh_X(options)
+                rec.update(member_metrics(d["x"], X, d["tris"], math.radians(
                     options["gamma_max_deg"])))
                 write_json_atomic(path, rec)
             members.append(rec)
@@ -283,6 +289,13 @@ def run_frame_study(out, *, inclusions=INCLUSIONS, seeds: int = 3, sample: str =
     if plot:
         frame_study_figure(report, out)
     return report
+
+
+def _frame_mesh_X(options) -> np.ndarray:
+    """Reference positions (n, 2) of the frame's mesh (no pretension: the grid itself)."""
+    from jaxtex.sheet.mesh import square_mesh
+
+    return np.asarray(square_mesh(options["frame_side_m"], options["element_m"]).X)[:, :2]
 
 
 def frame_study_figure(report: dict, out: Path) -> str | None:

@@ -53,16 +53,17 @@ def test_stiff_inclusions_lie_between_the_voigt_and_reuss_bounds():
 
 
 def _sheet(n=81, gamma=math.radians(30.0)):
+    """(deformed in-plane positions, triangles, F, reference positions)."""
     from jaxtex.sheet.mesh import square_mesh
 
     m = square_mesh(L, L / (n - 1))
     F = sf._frame_F(gamma)
-    X = np.asarray(m.X)[:, :2] @ F.T
-    return X, np.asarray(m.tris), F
+    X0 = np.asarray(m.X)[:, :2]
+    return X0 @ F.T, np.asarray(m.tris), F, X0
 
 
 def test_planted_folds_are_counted_and_oriented():
-    X, tris, F = _sheet()
+    X, tris, F, X0 = _sheet()
     g = math.radians(30.0)
     # 3 full waves across the pulled diagonal, crests along it: 6 folds, crest angle 0
     pull = np.array([1.0, 1.0]) / math.sqrt(2.0)
@@ -70,8 +71,11 @@ def test_planted_folds_are_counted_and_oriented():
     s = X @ across
     z = 2e-3 * np.sin(2 * np.pi * 3 * (s - s.min()) / (s.max() - s.min()) + 0.3)
     x = np.column_stack([X, z])
-    m = member_metrics(x, tris, g)
+    m = member_metrics(x, X0, tris, g)
     assert m["fold_count"] in (6, 7)   # 6 crests and troughs (+1 cut at an end)
+    # 3 waves over the whole width: a wavelength of a third of it
+    width = float(np.ptp(X @ across))
+    assert m["wavelength_m"] == pytest.approx(width / 3.0, rel=0.05)
     assert m["crest_angle_deg"] == pytest.approx(0.0, abs=2.0)
     assert m["yarn_angle_deg"] == pytest.approx(45.0 - 15.0, abs=1e-9)
     assert m["yarn_aligned_share"] < 0.05
@@ -85,7 +89,7 @@ def test_planted_folds_are_counted_and_oriented():
 
 
 def test_one_bump_is_one_dominant_fold():
-    X, tris, _ = _sheet()
+    X, tris, _, X0 = _sheet()
     z = 5e-3 * np.exp(-np.sum((X - 0.05) ** 2, axis=1) / 0.03**2)
     z2 = z + 1e-3 * np.exp(-np.sum((X + 0.1) ** 2, axis=1) / 0.03**2)
     x = np.column_stack([X, z])
@@ -93,7 +97,7 @@ def test_one_bump_is_one_dominant_fold():
     assert len(regions) == 1
     # a second bump below half the first's height is no fold
     assert len(fold_regions(np.column_stack([X, z2]), tris)) == 1
-    assert member_metrics(x, tris, math.radians(30.0))["dominant_fold_share"] == 1.0
+    assert member_metrics(x, X0, tris, math.radians(30.0))["dominant_fold_share"] == 1.0
     assert fold_regions(np.column_stack([X, 0.0 * z]), tris) == []
 
 
