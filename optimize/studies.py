@@ -22,7 +22,7 @@ parallel, resumable, single-threaded workers; folders ``OUT/<cell>_seed<k>``):
 (d) ``bending``: bending stiffness D x 1, 4, 16, 64;
 (e) ``inclusions``: 0, 1 x 1, 2 x 2, 3 x 3 stiff square inclusions (A and D x 10, half the
     tile side) in sample A (the drape half of the preprint's study; its shear-frame half
-    is not built).
+    is :mod:`optimize.frame_inclusions`, ``jaxtex study inclusions-frame``).
 
 The fabric is sample A's homogenised sheet in the ``seed`` physics (the preprint's model:
 the linear a1212 membrane, no gravity, no tool friction, no self-contact), so the studies
