@@ -49,7 +49,8 @@ def test_stiff_inclusions_lie_between_the_voigt_and_reuss_bounds():
     f, a = np.asarray(mat.shear_scale), np.asarray(mesh.area)
     voigt, reuss = np.sum(a * f) / a.sum(), a.sum() / np.sum(a / f)
     assert 1.0 < reuss < ratio < voigt
-    assert voigt == pytest.approx(1.0 + 9.0 * 0.25, rel=0.3)
+    # centroids on the grid: the inclusions cover exactly a quarter of the area
+    assert voigt == pytest.approx(1.0 + 9.0 * 0.25, rel=1e-12)
 
 
 def _sheet(n=81, gamma=math.radians(30.0)):
