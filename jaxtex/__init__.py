@@ -10,9 +10,23 @@ All solvers run in float64: x64 is enabled here, once, at import of the package,
 is JAX's persistent compilation cache (:mod:`jaxtex.compile_cache`; ``JAXTEX_CACHE_DIR``
 sets the directory, ``JAXTEX_CACHE_DIR=off`` disables it).
 Units inside the code are SI; conversions live in :mod:`jaxtex.units`.
+
+XLA's C++ error log is off unless ``TF_CPP_MIN_LOG_LEVEL`` is set (or jax was imported
+first): with the persistent cache, JAX 0.10.1 on a CPU whose LLVM target has the tuning
+attributes ``+prefer-no-gather`` / ``+prefer-no-scatter`` logs a false "machine type
+doesn't match ... SIGILL" error for every executable it loads (jax-ml/jax#38445,
+openxla/xla#44565: tuning attributes checked as ISA features). The executables load and
+run (measured: a 3.2 s compile loads in 0.8-1.1 s); a drape gap diagnosis printed
+thousands of those lines. ``TF_CPP_MIN_LOG_LEVEL=0`` brings the log back.
 """
 
-import jax
+import os
+import sys
+
+if "jax" not in sys.modules:  # read once, when jaxlib loads
+    os.environ.setdefault("TF_CPP_MIN_LOG_LEVEL", "3")
+
+import jax  # noqa: E402
 
 jax.config.update("jax_enable_x64", True)
 

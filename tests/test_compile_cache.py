@@ -11,7 +11,7 @@ from jaxtex import compile_cache
 
 _CHILD_ENV_DROP = ("JAX_COMPILATION_CACHE_DIR", "JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS",
                    "JAX_PERSISTENT_CACHE_MIN_ENTRY_SIZE_BYTES", "JAX_LOG_COMPILES",
-                   "JAXTEX_CACHE_DIR")
+                   "JAXTEX_CACHE_DIR", "TF_CPP_MIN_LOG_LEVEL")
 
 
 def _run(code: str, **env) -> subprocess.CompletedProcess:
@@ -67,3 +67,17 @@ def test_compiled_function_is_a_cache_hit_in_the_next_process(tmp_path):
     assert files2 == files1  # nothing new compiled and written
     assert r2.stdout.split("\n")[1] == r1.stdout.split("\n")[1]
     assert "Persistent compilation cache hit for 'jit__lambda" in r2.stderr, r2.stderr
+    # the false "machine type doesn't match" error that XLA logs for every loaded
+    # executable on CPUs with +prefer-no-gather (jax-ml/jax#38445) is off by default
+    assert "AOT result" not in r2.stderr, r2.stderr[:400]
+    assert "Compile machine features" not in r2.stderr
+
+
+def test_xla_error_log_default_respects_the_user():
+    code = "import os, jaxtex; print(os.environ['TF_CPP_MIN_LOG_LEVEL'])"
+    assert _run(code).stdout.strip() == "3"
+    assert _run(code, TF_CPP_MIN_LOG_LEVEL="0").stdout.strip() == "0"
+    # jax imported before jaxtex: jaxlib has read its level already (jax sets its own
+    # default, 1), and jaxtex leaves it as it is
+    code_after = "import os, jax, jaxtex; print(os.environ.get('TF_CPP_MIN_LOG_LEVEL'))"
+    assert _run(code_after).stdout.strip() != "3"
