@@ -41,6 +41,9 @@ def main(argv=None):
     ap.add_argument("--test", choices=["shear_frame", "drape"], default="shear_frame")
     ap.add_argument("--workers", type=int, default=1,
                     help="drape: independent solves in N single-threaded processes")
+    ap.add_argument("--setup", choices=["preprint", "experiment"], default="preprint",
+                    help="drape: the stated process (results: gap_selftest_drape.json, "
+                         "gap_selftest_drape_experiment.json)")
     ap.add_argument("--score-only", action="store_true",
                     help="drape: score the finished cases in --work, run nothing")
     args = ap.parse_args(argv)
@@ -94,19 +97,19 @@ def drape(args):
     if args.score_only:
         from jaxtex.gap.selftest_drape import finished_rows, write_summary
 
-        s = write_summary(work, finished_rows(work), n_requested=n)
+        s = write_summary(work, finished_rows(work), setup=args.setup, n_requested=n)
     else:
         s = selftest_drape(work, n=n, seed=0, log=lambda m: print(m, flush=True),
-                           workers=args.workers)
+                           workers=args.workers, setup=args.setup)
+    stem = "gap_selftest_drape" + ("" if args.setup == "preprint" else f"_{args.setup}")
     s.update(wall_seconds_this_run=time.perf_counter() - t0, cpu_count=os.cpu_count(),
              ensemble_size=gd.ENSEMBLE_SIZE, element_m=gd.ELEMENT_M,
              generator_element_m=GEN_ELEMENT_M, physics=gd.PHYSICS,
              fit_iterations=2, machine="2-core CPU shared with other work (loaded)")
-    with open(os.path.join(res, "gap_selftest_drape.json"), "w") as fh:
+    with open(os.path.join(res, f"{stem}.json"), "w") as fh:
         json.dump(s, fh, indent=1)
     if os.path.isfile(os.path.join(work, "selftest.png")):
-        shutil.copy(os.path.join(work, "selftest.png"),
-                    os.path.join(res, "gap_selftest_drape.png"))
+        shutil.copy(os.path.join(work, "selftest.png"), os.path.join(res, f"{stem}.png"))
     print(f"{'score':32s} {'value':>8s} target")
     for k, target in (("top1_identifiable", ">= 0.90"), ("top2_identifiable", ">= 0.98"),
                       ("controls_none", ">= 0.90"), ("not_identifiable_called_none", ">= 0.90"),

@@ -10,6 +10,7 @@ import pytest
 from test_case import SPEC_EXAMPLE
 
 from jaxtex.cli import main
+from jaxtex.errors import JaxtexError
 from jaxtex.gap.drape_features import (
     DRAW_IN_ORDERS,
     Cloud,
@@ -466,3 +467,48 @@ def test_the_self_test_scores_whether_the_screen_points_to_the_planted_value():
                                   rep) is None
     assert screen_points_to_truth({"effect": "none", "params": {}}, rep) is None
     assert screen_points_to_truth({"effect": "gravity", "params": {"g": 9.81}}, {}) is None
+    # the experiment setup states mu = 0.2: a planted 0.1 lies below it, against the
+    # gradient that points up
+    assert not screen_points_to_truth({"effect": "tool_friction", "params": {"mu": 0.1},
+                                       "setup": "experiment"}, rep)
+
+
+def test_a_stated_friction_is_tried_on_both_sides_and_stated_gravity_without_it():
+    from jaxtex.gap.drape import TRIAL, trial_deviations
+
+    assert trial_deviations("tool_friction", "mu", 0.0) == TRIAL["tool_friction"]["mu"]
+    lo, hi = trial_deviations("tool_friction", "mu", 0.2)
+    assert lo == pytest.approx(-0.1) and hi == pytest.approx(0.15)
+    assert trial_deviations("gravity", "g", 9.81) == (-9.81,)
+    assert trial_deviations("gravity", "g", 0.0) == TRIAL["gravity"]["g"]
+    assert trial_deviations("anisotropy", "ratio", 1.0) == TRIAL["anisotropy"]["ratio"]
+
+
+def test_the_experiment_setup_states_its_process_in_the_case(tmp_path, capsys):
+    from jaxtex.gap import selftest_drape as sd
+    from jaxtex.gap.drape import model_of_case
+    from jaxtex.gap.drape_case import load_drape_case
+
+    gen = sd.generator_model(setup="experiment")
+    assert (gen.gravity, gen.tool_friction) == (9.81, 0.2)
+    assert "gravity" not in sd.SETUP_EFFECTS["experiment"]
+    pts = np.random.default_rng(0).uniform(-0.1, 0.1, (1200, 3))
+    sd.write_case(tmp_path / "c", pts, "c", sd.PROCESS["experiment"])
+    case, _ = load_drape_case(tmp_path / "c")
+    m = model_of_case(case)
+    assert (m.gravity, m.tool_friction) == (9.81, 0.2)
+    # the preprint setup states no process: absent keys mean 0
+    sd.write_case(tmp_path / "p", pts, "p")
+    assert "[process]" not in (tmp_path / "p" / "case.toml").read_text()
+    with pytest.raises(JaxtexError, match="setup 'lab'"):
+        sd.generator_model(setup="lab")
+    # a folder of preprint cases is not resumed as an experiment self-test
+    case_dir = tmp_path / "st" / "cases" / "case_000"
+    case_dir.mkdir(parents=True)
+    (case_dir / "truth.json").write_text(json.dumps({"effect": "none", "params": {}}))
+    (case_dir / "report.json").write_text(json.dumps({"case": "x", "candidates": [],
+                                                      "diagnosis": "none"}))
+    assert main(["gap-selftest", "--test", "drape", "--setup", "experiment", "--n", "2",
+                 "--out", str(tmp_path / "st"), "--quiet"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "not 'experiment'" in err[0]

@@ -47,6 +47,9 @@ def register(subparsers) -> None:
     s.add_argument("--quiet", action="store_true", help="no progress on stderr")
     s.add_argument("--workers", type=int, default=1, metavar="N",
                    help="drape test: independent drapes in N single-threaded processes")
+    s.add_argument("--setup", choices=["preprint", "experiment"], default="preprint",
+                   help="drape test: the stated process, none (preprint, default) or "
+                        "gravity 9.81 and tool friction 0.2 (experiment)")
     s.set_defaults(func=run_selftest)
 
 
@@ -84,7 +87,7 @@ def run_selftest(args) -> int:
         from jaxtex.gap.selftest_drape import selftest_drape
 
         summary = selftest_drape(args.out, n=n, seed=args.seed, log=_log(args),
-                                 workers=_workers(args))
+                                 workers=_workers(args), setup=args.setup)
     else:
         summary = selftest(args.out, n=n, seed=args.seed, log=_log(args))
     print(f"self-test: {summary['n_cases']} cases; top-1 {summary['top1_identifiable']}, "

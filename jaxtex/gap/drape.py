@@ -54,11 +54,12 @@ degree of its range and refined to 0.25 deg.
 
 **Screening and fits** (finite differences across solves, not the adjoint): each solved
 effect is evaluated once per parameter at one or two trial values (:data:`TRIAL`:
-friction 0.15 and 0.35, anisotropy ratio 1.25 and 0.8, because they act nonlinearly: on
+friction 0.15 and 0.35 (where the case states a friction: half of it and 0.15 above
+it), anisotropy ratio 1.25 and 0.8, because they act nonlinearly: on
 a generated case with mu = 0.37 planted a 0.2 trial gained nothing and 0.37 gained 30
-nats; gravity 9.81 (or without, where the case states it); ``placement_offset`` 3 mm,
-which also screens effects whose first derivative of a ring average vanishes by
-symmetry), giving the secant sensitivity; then Gauss-Newton in the effect's
+nats; gravity 9.81 (or without, where the case states it; :func:`trial_deviations`);
+``placement_offset`` 3 mm, which also screens effects whose first derivative of a ring
+average vanishes by symmetry), giving the secant sensitivity; then Gauss-Newton in the effect's
 dimensionless scale z = (p - p_nominal) / scale (box-clipped to :data:`PRIOR`) with
 Broyden updates of the sensitivity after each new evaluation, ``iterations`` per effect
 (default 2). An effect whose trial and predicted Gauss-Newton step both gain less than
@@ -535,6 +536,18 @@ def rotated_state(state, angle_deg: float):
     return _rotated(state[0], 2, angle_deg), state[1]
 
 
+def trial_deviations(name: str, key: str, nominal: float) -> tuple:
+    """The trial deviations (parameter units) of ``name``'s parameter ``key`` from its
+    ``nominal`` value (:data:`TRIAL`): a case that states gravity is tried without it,
+    and one that states a tool friction at half of it and 0.15 above it (a stated
+    friction can be too high as well as too low)."""
+    if name == "gravity" and nominal > 5.0:
+        return (-nominal,)
+    if name == "tool_friction" and nominal > 0.0:
+        return (-0.5 * nominal, TRIAL[name][key][0])
+    return TRIAL[name][key]
+
+
 def fit_effect(name: str, model: DrapeModel, seeds: list, features_of, bases: np.ndarray,
                rw: np.ndarray, L: np.ndarray, valid: np.ndarray, length: np.ndarray,
                y: np.ndarray, centre: np.ndarray, chi2_nom: float, *,
@@ -592,9 +605,7 @@ def fit_effect(name: str, model: DrapeModel, seeds: list, features_of, bases: np
     trial_moved = 0.0
     trials = []  # (parameter index, z) of every trial value
     for i, k in enumerate(keys):
-        for tv in TRIAL[name][k]:
-            if name == "gravity" and nom[k] > 5.0:
-                tv = -nom[k]  # a case that states gravity: the trial is without it
+        for tv in trial_deviations(name, k, nom[k]):
             zt = np.zeros(len(keys))
             zt[i] = np.clip(tv / sc[i], lo[i], hi[i])
             trials.append((i, zt))

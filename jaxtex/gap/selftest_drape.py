@@ -16,7 +16,7 @@ the discretisation). The scan is synthesised from its final surface, never from 
 * a residual misregistration: a rotation of up to 0.5 deg about a random axis and a
   translation of up to 1 mm in a random direction.
 
-**Cases** (one nominal setup, stated: a balanced fabric a1111 = a2222 = 8559 N/m, a1212 =
+**Cases** (the ``preprint`` setup, stated: a balanced fabric a1111 = a2222 = 8559 N/m, a1212 =
 311.2 N/m, a1122 = 14.2 N/m, bending 5e-6 N m, 0.08 kg/m^2; a 300 mm square at 0 deg (a 250 mm one
 slides off the die into the cavity under its own weight when frictionless);
 punch radius 100 mm, die 103 mm, fillet 10 mm, stroke 50 mm; no gravity, no tool friction
@@ -25,6 +25,16 @@ stated). Hidden effect drawn in turn among ``none`` (the controls), ``tool_frict
 (1-6 deg, random sign), ``placement_offset`` (2-8 mm in a random direction) and
 ``anisotropy`` (a1111/a2222 0.6-0.8 or 1.25-1.6). Each case has a sibling (same effect and
 parameters, imperfection seed 2000 + case, its own scan artefacts), its ``--holdout``.
+
+The ``experiment`` setup (``--setup experiment``) states ``[process] gravity = 9.81,
+tool_friction = 0.2``, as an engineer who knows the specimen has weight and guesses its
+friction would, and the specimens carry both plus the hidden effect (``tool_friction``
+then replaces the stated 0.2 by its drawn value; ``gravity`` is not planted, since there
+is no realistic weight to add). Why a second setup: on the weightless, frictionless
+``preprint`` setup the drape has two near-zero-energy modes, a free turn about the axis
+and a free slide on the die top (measured on a gravity case: the 10 mm members' median
+draw-in drift with gravity on was 12.6 mm, the finer generator specimens' 0.4 mm), and
+the scatter they leave hides most effects (10 of 15 planted effects not identifiable).
 
 **Identifiable** (known to the generator): the planted effect's shift of the clean
 features (with minus without the effect, same seed, fine mesh; the median over the
@@ -57,6 +67,11 @@ import numpy as np
 
 EFFECTS = ("none", "tool_friction", "gravity", "cut_rotation", "placement_offset",
            "anisotropy")
+#: the ``[process]`` each setup states (module docstring) and the hidden effects drawn in
+#: turn: where gravity is stated there is no realistic gravity to plant
+PROCESS = {"preprint": {}, "experiment": {"gravity": 9.81, "tool_friction": 0.2}}
+SETUP_EFFECTS = {"preprint": EFFECTS,
+                 "experiment": tuple(e for e in EFFECTS if e != "gravity")}
 GEN_ELEMENT_M = 0.30 / 36
 SETUP = {"fabric": {"a1111": 8559.0, "a2222": 8559.0, "a1212": 311.2, "a1122": 14.2,
                     "bending": [5e-6, 5e-6], "areal_density": 0.08},
@@ -82,16 +97,28 @@ def draw_effect(rng: np.random.Generator, effect: str) -> dict:
     return {}
 
 
-def generator_model(cache_dir=None, workers: int = 1):
-    """The generator's drape model (finer mesh, other element size)."""
+def _setup_name(setup: str) -> str:
+    if setup not in PROCESS:
+        from jaxtex.errors import JaxtexError
+
+        raise JaxtexError(f"self-test setup {setup!r}: expected one of {sorted(PROCESS)}")
+    return setup
+
+
+def generator_model(cache_dir=None, workers: int = 1, setup: str = "preprint"):
+    """The generator's drape model (finer mesh, other element size) of ``setup``'s
+    stated process, to which the hidden effect is added."""
     from jaxtex.gap.drape import DrapeModel
 
+    proc = PROCESS[_setup_name(setup)]
     m = SETUP["mold"]
     fab = dict(SETUP["fabric"])
     fab["d11"], fab["d22"] = fab.pop("bending")
     return DrapeModel(fabric=fab, mold_dims=(m["punch_radius"], m["die_radius"],
                                              m["die_fillet"], m["stroke"], 0.0),
                       side_m=SETUP["side"], cut_angle_deg=SETUP["cut_angle_deg"],
+                      gravity=float(proc.get("gravity", 0.0)),
+                      tool_friction=float(proc.get("tool_friction", 0.0)),
                       element_m=GEN_ELEMENT_M, cache_dir=cache_dir, workers=int(workers))
 
 
@@ -131,8 +158,9 @@ def synth_scan(state, rng: np.random.Generator) -> np.ndarray:
     return rng.permutation(p @ R.T + rng.uniform(0, 1e-3) * d / np.linalg.norm(d))
 
 
-def write_case(folder: Path, points, name: str) -> Path:
-    """The case folder (case.toml + scan.ply) in the public format."""
+def write_case(folder: Path, points, name: str, process: dict | None = None) -> Path:
+    """The case folder (case.toml + scan.ply) in the public format; ``process``: its
+    ``[process]`` table (none if empty)."""
     from jaxtex.io.ply import write_ply
 
     folder.mkdir(parents=True, exist_ok=True)
@@ -142,6 +170,8 @@ def write_case(folder: Path, points, name: str) -> Path:
     lines += ["", "[specimen]", f"side = {SETUP['side']!r}",
               f"cut_angle_deg = {SETUP['cut_angle_deg']!r}", "", "[mold]",
               'type = "punch_die"'] + [f"{k} = {v!r}" for k, v in m.items()]
+    if process:
+        lines += ["", "[process]"] + [f"{k} = {v!r}" for k, v in process.items()]
     lines += ["", "[measurement]", 'scan = "scan.ply"', ""]
     (folder / "case.toml").write_text("\n".join(lines))
     write_ply(folder / "scan.ply", points, dtype="float32")
@@ -250,18 +280,21 @@ def screen_points_to_truth(truth: dict, report: dict) -> bool | None:
         return None
     from jaxtex.gap.drape_screen import descent_sign
 
-    nominal = {"ratio": 1.0}
+    proc = PROCESS[truth.get("setup", "preprint")]
+    nominal = {"ratio": 1.0, "mu": proc.get("tool_friction", 0.0),
+               "g": proc.get("gravity", 0.0)}
     return descent_sign(g, {k: float(v) - nominal.get(k, 0.0)
                             for k, v in truth["params"].items()})
 
 
-def write_summary(out, rows, **extra) -> dict:
+def write_summary(out, rows, setup: str = "preprint", **extra) -> dict:
     """Score ``rows`` and write ``out/selftest.json`` and ``out/selftest.png``."""
     from jaxtex.gap.selftest import score
 
     summary = score(rows, effects=EFFECTS)
-    summary.update(test="drape", generator={"element_m": GEN_ELEMENT_M, "setup": SETUP},
-                   **extra)
+    summary.update(test="drape", generator={"element_m": GEN_ELEMENT_M, "setup": SETUP,
+                                            "setup_name": setup,
+                                            "process": PROCESS[setup]}, **extra)
     summary["cases"] = [case_row(t, r) for t, r in rows]
     pts = [c["screen_points_to_truth"] for c in summary["cases"]
            if c["screen_points_to_truth"] is not None]
@@ -278,11 +311,11 @@ def write_summary(out, rows, **extra) -> dict:
 
 
 def selftest_drape(out, *, n: int = 12, seed: int = 0, log=None, ensemble_size=None,
-                   iterations: int = 2, workers: int = 1) -> dict:
+                   iterations: int = 2, workers: int = 1, setup: str = "preprint") -> dict:
     """Generate ``n`` drape cases and siblings under ``out``, diagnose each blind, score,
     write ``out/selftest.json`` and ``out/selftest.png``. Returns the summary.
     ``workers``: processes for independent drape solves (:meth:`jaxtex.gap.drape.
-    DrapeModel.prefetch`)."""
+    DrapeModel.prefetch`); ``setup``: the stated process (:data:`PROCESS`)."""
     import time
 
     from jaxtex.gap.drape import features_with
@@ -291,7 +324,16 @@ def selftest_drape(out, *, n: int = 12, seed: int = 0, log=None, ensemble_size=N
     say = log or (lambda s: None)
     out = Path(out)
     cache = str(out / "cache")
-    gen = generator_model(cache_dir=cache, workers=workers)
+    process = PROCESS[_setup_name(setup)]
+    effects = SETUP_EFFECTS[setup]
+    for t, _ in finished_rows(out):  # one setup per folder: a resumed run must match
+        if t.get("setup", "preprint") != setup:
+            from jaxtex.errors import JaxtexError
+
+            raise JaxtexError(f"{out}: holds self-test cases of setup "
+                              f"{t.get('setup', 'preprint')!r}, not {setup!r}: use "
+                              "another --out")
+    gen = generator_model(cache_dir=cache, workers=workers, setup=setup)
     rows = []
     t_all = time.perf_counter()
     for i, folder, truth_p, rep_p in pending_cases(out, n, rows):
@@ -299,7 +341,7 @@ def selftest_drape(out, *, n: int = 12, seed: int = 0, log=None, ensemble_size=N
             say(f"selftest {i + 1}/{n}: running in another process, skipped")
             continue
         rng = np.random.default_rng([seed, i])
-        effect = EFFECTS[i % len(EFFECTS)]
+        effect = effects[i % len(effects)]
         params = draw_effect(rng, effect)
         g_seed = 1000 + i
         gen.prefetch([(s_, effect if params else None, params or None)
@@ -309,15 +351,17 @@ def selftest_drape(out, *, n: int = 12, seed: int = 0, log=None, ensemble_size=N
         if st is None or sib is None:
             say(f"selftest {i + 1}/{n}: the generator's drape did not converge, skipped")
             continue
-        write_case(folder / "main", synth_scan(st, rng), f"selftest_drape_{i:03d}")
-        write_case(folder / "sibling", synth_scan(sib, rng), f"selftest_drape_{i:03d}_sib")
+        write_case(folder / "main", synth_scan(st, rng), f"selftest_drape_{i:03d}", process)
+        write_case(folder / "sibling", synth_scan(sib, rng), f"selftest_drape_{i:03d}_sib",
+                   process)
         t0 = time.perf_counter()
         rep, diag = run_drape_gap(folder / "main", rep_p, holdout=[folder / "sibling"],
                                   plot=True, log=say, cache_dir=cache,
                                   ensemble_size=ensemble_size, iterations=iterations,
                                   workers=workers)
         truth = {"effect": effect, "params": params, "generator_seed": g_seed,
-                 "generator_element_m": GEN_ELEMENT_M, "seconds": time.perf_counter() - t0}
+                 "generator_element_m": GEN_ELEMENT_M, "setup": setup,
+                 "seconds": time.perf_counter() - t0}
         truth["identifiable"], truth["shift_d2"] = planted_identifiable(
             diag, gen, g_seed, effect, params, features_with(diag.grid, gen.mold))
         truth["n_features"] = diag.n_features
@@ -326,5 +370,5 @@ def selftest_drape(out, *, n: int = 12, seed: int = 0, log=None, ensemble_size=N
         say(f"selftest {i + 1}/{n}: planted {effect} {params} (identifiable "
             f"{truth['identifiable']}) -> {rep['diagnosis']} ({truth['seconds']:.0f} s)")
         rows.append((truth, rep))
-    return write_summary(out, rows, seconds_total=time.perf_counter() - t_all, seed=seed,
-                         n_requested=n)
+    return write_summary(out, rows, setup=setup, seconds_total=time.perf_counter() - t_all,
+                         seed=seed, n_requested=n)
