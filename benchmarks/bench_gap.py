@@ -84,10 +84,7 @@ def main(argv=None):
 
 def drape(args):
     """The drape self-test (module docstring)."""
-    import jax
-
-    jax.config.update("jax_enable_x64", True)
-    from jaxtex.gap import drape as gd
+    from jaxtex.gap import drape as gd  # jaxtex first: x64, and XLA's C++ log level
     from jaxtex.gap.selftest_drape import GEN_ELEMENT_M, selftest_drape
 
     res = os.path.join(ROOT, "benchmarks", "results")
