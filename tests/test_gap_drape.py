@@ -512,3 +512,25 @@ def test_the_experiment_setup_states_its_process_in_the_case(tmp_path, capsys):
                  "--out", str(tmp_path / "st"), "--quiet"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "not 'experiment'" in err[0]
+
+
+def test_the_discretisation_term_is_the_richardson_error_of_the_coarse_model():
+    from jaxtex.gap.drape import discretisation_term
+
+    rng = np.random.default_rng(3)
+    f0 = rng.normal(size=6)       # the converged features
+    c = rng.normal(size=6)        # error ~ c h^2
+    h = 0.01
+    scatter = rng.normal(scale=1e-3, size=(3, 6))  # members' own scatter, same seeds
+    coarse = f0 + c * h**2 + scatter
+    fine = f0 + c * (0.75 * h) ** 2 + scatter
+    np.testing.assert_allclose(discretisation_term(coarse, fine, 0.75, 2), -c * h**2,
+                               rtol=1e-9, atol=1e-15)
+    # first order: the same data read as h^1 give the h^1 estimate
+    fine1 = f0 + c * h**2 * 0.75 + scatter
+    np.testing.assert_allclose(discretisation_term(coarse, fine1, 0.75, 1), -c * h**2,
+                               rtol=1e-9, atol=1e-15)
+    # a feature a member lacks is left to the others; one no member has gives 0
+    coarse[0, 1], fine[:, 2] = np.nan, np.nan
+    d = discretisation_term(coarse, fine, 0.75, 2)
+    assert np.isfinite(d).all() and d[2] == 0.0

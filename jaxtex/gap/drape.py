@@ -23,7 +23,13 @@ resolves; an assumption, stated), plus the scan's own feature noise
 correct (a translation only, :mod:`jaxtex.gap.scan`): up to 0.5 deg about each mould
 axis, uniform, sd 0.29 deg, and, when the registration was not anchored, the
 translation up to 1 mm along each axis, sd 0.58 mm), as rank-one terms from turning and
-moving the nominal cloud.
+moving the nominal cloud; and the model's own discretisation error, a rank-one term
+from the first :data:`DISC_SEEDS` (3) nominal drapes solved again at 0.75 times the
+element size (:func:`discretisation_term`: the Richardson estimate for an error ~ h^2;
+measured on a generated control of the ``experiment`` self-test setup, gravity and
+friction stated: its 8.33 mm specimen read chi2 176 on 73 features against the 10 mm
+ensemble, the 7.5 mm drapes pointed the same way in every feature block that carried
+the gap, and with the term chi2 fell to 136).
 Correlations: the members' correlation of their Huber-clipped (3 scales) standardised
 deviations, shrunk half-way to the identity (8 members cannot estimate more). The
 covariance is calibrated on the ensemble: scaled by max(1, median member chi2 / n)
@@ -129,6 +135,9 @@ TRIAL = {"tool_friction": {"mu": (0.15, 0.35)}, "gravity": {"g": (9.81,)},
 SYMMETRIC = ("cut_rotation",)
 # members whose median shift is an effect's shift: the nearest to the scan on its branch
 SHIFT_MEMBERS = 3
+# the model's own discretisation error (:func:`discretisation_term`): nominal drapes of the
+# first DISC_SEEDS members again at DISC_RATIO times the element size, Richardson order
+DISC_RATIO, DISC_ORDER, DISC_SEEDS = 0.75, 2, 3
 
 
 # ----------------------------------------------------------------- the nominal model
@@ -335,6 +344,21 @@ def _rotated(points, axis: int, deg: float):
     w = np.zeros(3)
     w[axis] = math.radians(deg)
     return np.asarray(points, float) @ rotation_matrix(w).T
+
+
+def discretisation_term(coarse: np.ndarray, fine: np.ndarray, ratio: float = DISC_RATIO,
+                        order: int = DISC_ORDER) -> np.ndarray:
+    """The discretisation error (n,) of the model's features, as a one-sd rank-one term of
+    the spread: ``coarse`` (m, n) and ``fine`` (m, n) features of the same nominal drapes
+    at element sizes h and ``ratio`` h; the Richardson estimate of f_h - f_0 for an error
+    ~ h^order, sign-flipped (f_0 - f_h = (f_fine - f_coarse) / (1 - ratio^order)), from
+    the members' medians (a fold branch of one member does not make it); 0 where either
+    has no value."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        d = np.nanmedian(np.asarray(fine, float), axis=0) - np.nanmedian(
+            np.asarray(coarse, float), axis=0)
+    return np.nan_to_num(d / (1.0 - ratio**order))
 
 
 def branch_label(f: np.ndarray, layout: FeatureLayout) -> int | None:
@@ -776,6 +800,19 @@ def compare_nominal(model: DrapeModel, scan_points, *, ensemble_size: int = ENSE
                   for s in (1.0, -1.0))
         sd = math.hypot(ROTATION_SD_DEG, free_turn_sd) if axis == 2 else ROTATION_SD_DEG
         syst.append(0.5 * (fp - fm) * sd)
+    # the model's discretisation error: the same nominal drapes at a finer mesh
+    fine = dataclasses.replace(model, element_m=model.element_m * DISC_RATIO, solves=0,
+                               solve_seconds=0.0)
+    dseeds = seeds[:DISC_SEEDS]
+    fine.prefetch([(s, None, None) for s in dseeds])
+    pairs = [(members[i], fine.solve(s)) for i, s in enumerate(dseeds)]
+    pairs = [(c, feats(f)) for c, f in pairs if f is not None and np.isfinite(c).any()]
+    model.solves += fine.solves
+    model.solve_seconds += fine.solve_seconds
+    if pairs:
+        syst.append(discretisation_term([c for c, _ in pairs], [f for _, f in pairs]))
+        say(f"gap: discretisation term from {len(pairs)} drapes at "
+            f"{1e3 * fine.element_m:.1f} mm")
     if not meas.applied:  # the translation the registration did not correct
         for axis in range(3):
             fp, fm = (feature_vector(drape_features(Cloud(
