@@ -36,5 +36,33 @@ _compile_cache.setup()
 
 from jaxtex.errors import JaxtexError  # noqa: E402
 
-__all__ = ["JaxtexError"]
+
+def memory_maps() -> int | None:
+    """The number of memory mappings of this process (Linux ``/proc/self/maps``), None
+    where there is no such file."""
+    try:
+        with open("/proc/self/maps", "rb") as fh:
+            return sum(1 for _ in fh)
+    except OSError:
+        return None
+
+
+def release_compiled() -> None:
+    """Drop every compiled executable this process holds (JAX's jit caches and
+    jaxtex's loaded kernels; the next call of a function compiles it again, or loads it
+    from the persistent cache). Why: each XLA:CPU executable keeps a few memory mappings,
+    and a process that compiles thousands of them (the test suite: about 60,000 after 600
+    tests) reaches Linux's ``vm.max_map_count`` (65,530 by default), where the next
+    compilation dies with a segmentation fault inside XLA. Long scripts that build many
+    meshes can call it between them, when :func:`memory_maps` is high."""
+    import gc
+
+    from jaxtex import kernel_cache
+
+    kernel_cache.clear()
+    jax.clear_caches()
+    gc.collect()
+
+
+__all__ = ["JaxtexError", "memory_maps", "release_compiled"]
 __version__ = "0.1.0"

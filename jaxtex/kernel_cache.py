@@ -98,6 +98,14 @@ def _describe(obj, out: list) -> None:
 _KEYS: dict = {}
 
 
+def clear() -> None:
+    """Forget the kernels loaded in this process (the files stay): with
+    :func:`jax.clear_caches`, what lets a long process release its compiled executables
+    (:func:`jaxtex.release_compiled`)."""
+    _LOADED.clear()
+    _KEYS.clear()
+
+
 def _key(name: str, call_args, leaves, treedef, static) -> str | None:
     """The cache key of a call (None: uncacheable). Describing the arguments walks every
     pytree node (milliseconds for a drape's problem), so the result is memoised on what

@@ -1,8 +1,26 @@
-"""Shared test settings: float64 everywhere (enabled by importing jaxtex)."""
+"""Shared test settings: float64 everywhere (enabled by importing jaxtex), and the
+compiled executables released between test modules once the process holds many memory
+mappings."""
 
 import jax
+import pytest
 
-import jaxtex  # noqa: F401  (enables x64)
+import jaxtex
+
+# Linux's vm.max_map_count is 65,530 by default; each compiled executable keeps a few
+# mappings. The suite passed 60,000 after ~600 tests and the next compilation died with
+# a segmentation fault inside XLA (twice, tests/test_unitcell_physics.py; before, three
+# aborts at the same place while writing the persistent cache). Releasing only when
+# needed keeps the executables that later modules share.
+MAX_MAPS = 30_000
+
+
+@pytest.fixture(autouse=True, scope="module")
+def _release_compiled_when_maps_run_high():
+    yield
+    n = jaxtex.memory_maps()
+    if n is not None and n > MAX_MAPS:
+        jaxtex.release_compiled()
 
 # The main test process compiles without JAX's persistent cache. Why: in the full suite
 # (three runs this session, loaded and quiet) JAX 0.10.1 aborted the process while

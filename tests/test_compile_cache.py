@@ -81,3 +81,25 @@ def test_xla_error_log_default_respects_the_user():
     # default, 1), and jaxtex leaves it as it is
     code_after = "import os, jax, jaxtex; print(os.environ.get('TF_CPP_MIN_LOG_LEVEL'))"
     assert _run(code_after).stdout.strip() != "3"
+
+
+def test_released_executables_give_their_memory_maps_back():
+    """Each compiled executable keeps memory mappings (Linux's vm.max_map_count caps
+    them): releasing the compiled functions returns them."""
+    import jax
+    import jax.numpy as jnp
+    import pytest
+
+    import jaxtex
+
+    n0 = jaxtex.memory_maps()
+    if n0 is None:
+        pytest.skip("no /proc/self/maps here")
+    fs = [jax.jit(lambda x, i=i: jnp.sin(x) * i + jnp.cos(x) ** 2) for i in range(150)]
+    for f in fs:
+        f(jnp.ones(7)).block_until_ready()
+    n1 = jaxtex.memory_maps()
+    assert n1 - n0 > 150  # at least one mapping per executable
+    del fs, f
+    jaxtex.release_compiled()
+    assert jaxtex.memory_maps() < n0 + 0.2 * (n1 - n0)
