@@ -534,3 +534,28 @@ def test_the_discretisation_term_is_the_richardson_error_of_the_coarse_model():
     coarse[0, 1], fine[:, 2] = np.nan, np.nan
     d = discretisation_term(coarse, fine, 0.75, 2)
     assert np.isfinite(d).all() and d[2] == 0.0
+
+
+def test_a_shift_s_noise_costs_evidence_and_never_explains_a_residual():
+    from jaxtex.gap.drape import point_criterion
+
+    rng = np.random.default_rng(5)
+    A = rng.normal(size=(6, 6))
+    C = A @ A.T + 6 * np.eye(6)
+    L = np.linalg.cholesky(C)
+    r = L @ np.array([4.0, 0, 0, 0, 0, 0])  # whitened: one feature 4 sd off
+    plain = 16.0
+    c2, crit = point_criterion(L, r, np.zeros(6))
+    assert c2 == pytest.approx(plain) and crit == pytest.approx(plain)
+    # a large variance on that feature would cut chi2 to ~1 for a log-det of ~3: the
+    # criterion stays at the plain chi2
+    big = np.zeros(6)
+    big[0] = 20 * C[0, 0]
+    c2, crit = point_criterion(L, r, big)
+    assert c2 < 4.0 and crit == pytest.approx(plain)
+    # noise where the residual is nil only costs: its Gaussian log-determinant
+    r0 = np.zeros(6)
+    nv = np.full(6, 0.5 * C[0, 0])
+    c2, crit = point_criterion(L, r0, nv)
+    dlog = np.linalg.slogdet(C + np.diag(nv))[1] - np.linalg.slogdet(C)[1]
+    assert c2 == pytest.approx(0.0, abs=1e-12) and crit == pytest.approx(dlog)

@@ -73,8 +73,10 @@ Broyden updates of the sensitivity after each new evaluation, ``iterations`` per
 least chi2 (its gap is a real simulation, not an extrapolation), each point's chi2 taken
 with its median shift's own variance (:func:`shift_noise`) added to the spread plus the
 Gaussian log-determinant that this costs, so a shift that is mostly the members'
-fold-branch noise cannot fit noise for free; an effect's "moved" d^2 is net of that
-noise's trace, and every fit carries its branch's prior cost 2 ln(K / n_b).
+fold-branch noise cannot fit noise for free, and never less than the plain chi2 of its
+residual under the spread (the noise costs, it never explains: a variance inflated on the
+features the measurement misses would "fit" them); an effect's "moved" d^2 is net of
+that noise's trace, and every fit carries its branch's prior cost 2 ln(K / n_b).
 
 **Evidence, identifiable, diagnosis, uncertainty**: the rules of the shear half
 (:mod:`jaxtex.gap.shear`): Laplace evidence (chi2_nom - chi2_fit) / 2 - ln(V / V_post)
@@ -572,6 +574,22 @@ def trial_deviations(name: str, key: str, nominal: float) -> tuple:
     return TRIAL[name][key]
 
 
+def point_criterion(L: np.ndarray, resid: np.ndarray, shift_var: np.ndarray):
+    """(chi2, criterion) of an evaluated point whose residual is ``resid`` (v,) under the
+    spread C = L L^T plus its median shift's variance ``shift_var`` (v,): chi2 under
+    S = C + diag(shift_var), and the criterion max(chi2 under C, chi2 under S + ln det S
+    - ln det C): the shift's noise costs (the Gaussian log-determinant), it never
+    explains (a variance inflated where the measurement is off would "fit" it)."""
+    w = np.linalg.solve(L, resid)
+    plain = float(w @ w)
+    if not np.any(shift_var > 0):
+        return plain, plain
+    S = L @ L.T + np.diag(shift_var)
+    c2 = float(resid @ np.linalg.solve(S, resid))
+    dlog = float(np.linalg.slogdet(S)[1] - 2.0 * np.sum(np.log(np.abs(np.diag(L)))))
+    return c2, max(plain, c2 + dlog)
+
+
 def fit_effect(name: str, model: DrapeModel, seeds: list, features_of, bases: np.ndarray,
                rw: np.ndarray, L: np.ndarray, valid: np.ndarray, length: np.ndarray,
                y: np.ndarray, centre: np.ndarray, chi2_nom: float, *,
@@ -673,16 +691,17 @@ def fit_effect(name: str, model: DrapeModel, seeds: list, features_of, bases: np
             z1 = _gn(J, rw, lo, hi)
     # each evaluated point judged with its median shift's own variance added to the
     # spread, and the Gaussian likelihood's log-determinant for it: a shift that is
-    # mostly the members' fold-branch noise fits noise, and pays for it here
-    C = L @ L.T
-    _, logdet_c = np.linalg.slogdet(C)
+    # mostly the members' fold-branch noise fits noise, and pays for it here. The noise
+    # may only cost, never explain: the criterion is at least the plain chi2 of the
+    # residual under the spread (measured: on a generated control a 3 deg turn left the
+    # plain chi2 at 123.6 of 123.8, but its three members' shift variance took the
+    # inflated chi2 to 99.9 for a log-determinant of 5.2, and the turn was diagnosed at
+    # 6.8 nats; the nominal centre's own estimation noise has no such term)
     crit, chi2s = [], []
     for (_, w, _), nv in zip(solved, noise, strict=True):
-        S = C + np.diag(nv)
-        r = (y - centre) - L @ w
-        c2 = float(r @ np.linalg.solve(S, r)) + pen
-        chi2s.append(c2)
-        crit.append(c2 + float(np.linalg.slogdet(S)[1] - logdet_c))
+        c2, cr = point_criterion(L, (y - centre) - L @ w, nv)
+        chi2s.append(c2 + pen)
+        crit.append(cr + pen)
     ib = int(np.argmin(crit))
     zb, wb, st = solved[ib]
     shift = L @ wb
