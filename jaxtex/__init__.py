@@ -51,8 +51,8 @@ def release_compiled() -> None:
     """Drop every compiled executable this process holds (JAX's jit caches and
     jaxtex's loaded kernels; the next call of a function compiles it again, or loads it
     from the persistent cache). Why: each XLA:CPU executable keeps a few memory mappings,
-    and a process that compiles thousands of them (the test suite: about 60,000 after 600
-    tests) reaches Linux's ``vm.max_map_count`` (65,530 by default), where the next
+    and a process that compiles thousands of them (the test suite: 64,025 mappings after
+    about 560 tests) reaches Linux's ``vm.max_map_count`` (65,530 by default), where the next
     compilation dies with a segmentation fault inside XLA. Long scripts that build many
     meshes can call it between them, when :func:`memory_maps` is high."""
     import gc

@@ -8,9 +8,9 @@ import pytest
 import jaxtex
 
 # Linux's vm.max_map_count is 65,530 by default; each compiled executable keeps a few
-# mappings. The suite passed 60,000 after ~600 tests and the next compilation died with
-# a segmentation fault inside XLA (twice, tests/test_unitcell_physics.py; before, three
-# aborts at the same place while writing the persistent cache). Releasing only when
+# mappings. The suite held 64,025 after ~560 tests, 20 s before the next compilation
+# died with a segmentation fault inside XLA (three times, tests/test_unitcell_physics.py;
+# before, three aborts at the same place while writing the persistent cache). Releasing only when
 # needed keeps the executables that later modules share.
 MAX_MAPS = 30_000
 
