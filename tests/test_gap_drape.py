@@ -559,3 +559,32 @@ def test_a_shift_s_noise_costs_evidence_and_never_explains_a_residual():
     c2, crit = point_criterion(L, r0, nv)
     dlog = np.linalg.slogdet(C + np.diag(nv))[1] - np.linalg.slogdet(C)[1]
     assert c2 == pytest.approx(0.0, abs=1e-12) and crit == pytest.approx(dlog)
+
+
+def test_a_turn_is_fitted_inside_its_prior_range():
+    """A measurement turned beyond the +-10 deg prior: the fit ends at the bound, never
+    past it (the central secant's points stay inside)."""
+    from jaxtex.gap.drape import PRIOR, fit_effect
+
+    class Flat:
+        def solve(self, seed, effect=None, params=None):
+            x = np.array([[0.1, 0.0, 0.0], [0.0, 0.1, 0.0], [-0.1, 0.0, 0.0]])
+            return x, np.array([[0, 1, 2]])
+
+        def nominal_params(self, effect):
+            return {"angle_deg": 0.0}
+
+    def feats(st):  # the plan angle of the first node, deg, and a constant
+        x = st[0]
+        return np.array([math.degrees(math.atan2(x[0, 1], x[0, 0])), 1.0])
+
+    valid = np.array([True, True])
+    bases = np.array([feats(Flat().solve(0))] * 3)
+    L = np.eye(2)
+    y = np.array([13.0, 1.0])
+    rw = y - bases[0]
+    fit = fit_effect("cut_rotation", Flat(), [0, 1, 2], feats, bases, rw, L, valid,
+                     np.array([True, False]), y, bases[0], float(rw @ rw))
+    hi = PRIOR["cut_rotation"]["angle_deg"][1]
+    assert fit.params["angle_deg"] == pytest.approx(hi)
+    assert fit.chi2 == pytest.approx((13.0 - hi) ** 2)

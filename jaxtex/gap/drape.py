@@ -671,9 +671,12 @@ def fit_effect(name: str, model: DrapeModel, seeds: list, features_of, bases: np
             for d in (-h, h):
                 evaluate(np.clip(zb + d / sc, lo, hi))
         zb = min(solved, key=lambda t: float((rw - t[1]) @ (rw - t[1])))[0]
-        wp, wm = evaluate(zb + 0.25 / sc), evaluate(zb - 0.25 / sc)
-        if wp is not None and wm is not None:
-            J[:, 0] = (wp - wm) / (0.5 / sc[0])
+        # the secant's points stay inside the prior (a turn fitted at -10.25 deg on a
+        # +-10 deg range was one of them)
+        zp, zm = np.clip(zb + 0.25 / sc, lo, hi), np.clip(zb - 0.25 / sc, lo, hi)
+        wp, wm = evaluate(zp), evaluate(zm)
+        if wp is not None and wm is not None and zp[0] > zm[0]:
+            J[:, 0] = (wp - wm) / (zp[0] - zm[0])
     chi2s = [float((rw - w) @ (rw - w)) + pen for _, w, _ in solved]
     z1 = _gn(J, rw, lo, hi)
     pred = float((rw - J @ z1) @ (rw - J @ z1)) + pen
