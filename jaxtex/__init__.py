@@ -16,7 +16,8 @@ first): with the persistent cache, JAX 0.10.1 on a CPU whose LLVM target has the
 attributes ``+prefer-no-gather`` / ``+prefer-no-scatter`` logs a false "machine type
 doesn't match ... SIGILL" error for every executable it loads (jax-ml/jax#38445,
 openxla/xla#44565: tuning attributes checked as ISA features). The executables load and
-run (measured: a 3.2 s compile loads in 0.8-1.1 s); a drape gap diagnosis printed
+run (``benchmarks/bench_memory_maps.py``: a 2.4-2.9 s compile loads in 0.8-1.1 s); a
+drape gap diagnosis printed
 thousands of those lines. ``TF_CPP_MIN_LOG_LEVEL=0`` brings the log back.
 """
 
