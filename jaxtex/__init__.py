@@ -17,8 +17,8 @@ attributes ``+prefer-no-gather`` / ``+prefer-no-scatter`` logs a false "machine 
 doesn't match ... SIGILL" error for every executable it loads (jax-ml/jax#38445,
 openxla/xla#44565: tuning attributes checked as ISA features). The executables load and
 run (``benchmarks/bench_memory_maps.py``: a 2.4-2.9 s compile loads in 0.8-1.1 s); a
-drape gap diagnosis printed
-thousands of those lines. ``TF_CPP_MIN_LOG_LEVEL=0`` brings the log back.
+drape gap diagnosis printed thousands of those lines. ``TF_CPP_MIN_LOG_LEVEL=0`` brings
+the log back.
 """
 
 import os

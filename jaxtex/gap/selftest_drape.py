@@ -65,6 +65,8 @@ from pathlib import Path
 
 import numpy as np
 
+from jaxtex.errors import JaxtexError
+
 EFFECTS = ("none", "tool_friction", "gravity", "cut_rotation", "placement_offset",
            "anisotropy")
 #: the ``[process]`` each setup states (module docstring) and the hidden effects drawn in
@@ -99,8 +101,6 @@ def draw_effect(rng: np.random.Generator, effect: str) -> dict:
 
 def _setup_name(setup: str) -> str:
     if setup not in PROCESS:
-        from jaxtex.errors import JaxtexError
-
         raise JaxtexError(f"self-test setup {setup!r}: expected one of {sorted(PROCESS)}")
     return setup
 
@@ -328,8 +328,6 @@ def selftest_drape(out, *, n: int = 12, seed: int = 0, log=None, ensemble_size=N
     effects = SETUP_EFFECTS[setup]
     for t, _ in finished_rows(out):  # one setup per folder: a resumed run must match
         if t.get("setup", "preprint") != setup:
-            from jaxtex.errors import JaxtexError
-
             raise JaxtexError(f"{out}: holds self-test cases of setup "
                               f"{t.get('setup', 'preprint')!r}, not {setup!r}: use "
                               "another --out")
