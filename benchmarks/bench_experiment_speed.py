@@ -3,7 +3,7 @@ performance targets): 450 mm, 100 mm stroke into the punch and die.
 
     python benchmarks/bench_experiment_speed.py [--element 10mm] [--repeats 3]
         [--no-contact-pair] [--profile] [--max-seconds S] [--tag NAME]
-        [--sample A] [--hessian auto|shifted|projected]
+        [--sample A] [--hessian auto|shifted|projected] [--reuse-factor K]
 
 Every run is a fresh subprocess (its own peak RSS, ``resource.getrusage``; the kernel
 and compilation caches warm from earlier runs): the drape as ``jaxtex drape --sample A
@@ -71,7 +71,8 @@ def _child(a) -> int:
     load0 = os.getloadavg()
     if prof is not None:
         prof.enable()
-    res = solve_drape(scene, DrapeOptions(progress=False, callback=stop, hessian=a.hessian))
+    res = solve_drape(scene, DrapeOptions(progress=False, callback=stop, hessian=a.hessian,
+                                                  reuse_factor=a.reuse_factor))
     if prof is not None:
         prof.disable()
         prof.dump_stats(a.profile_out)
@@ -82,11 +83,12 @@ def _child(a) -> int:
                          element_m=res.settings["h_m"]) if len(res.states) else {}
     hc = res.host_terms[0] if res.host_terms else None
     rec = dict(
-        sample=a.sample, hessian=res.settings["hessian"],
+        sample=a.sample, hessian=res.settings["hessian"], reuse_factor=a.reuse_factor,
         element=a.element, self_contact=not a.no_self_contact, status=res.status,
         solve_s=res.timings["solve_s"], compile_s=res.timings["compile_s"],
         newton_iterations=int(sum(s["newton_iterations"] for s in res.step_stats)),
         factorizations=int(sum(s["factorizations"] for s in res.step_stats)),
+        reused_iterations=int(sum(s.get("reused_iterations", 0) for s in res.step_stats)),
         steps=len(res.step_stats), stroke_reached_m=float(res.stroke_m[-1]),
         nodes=int(scene.mesh.n_nodes), elements=int(scene.mesh.n_tris),
         peak_rss_MiB=resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0,
@@ -145,6 +147,8 @@ def main(argv=None) -> int:
     ap.add_argument("--tag", default="")
     ap.add_argument("--sample", default="A")
     ap.add_argument("--hessian", default="auto", help="Newton Hessian policy")
+    ap.add_argument("--reuse-factor", type=int, default=0,
+                    help="Newton iterations that may reuse the last factorisation")
     ap.add_argument("--out", default=os.path.join(RESULTS, "experiment_speed.json"))
     ap.add_argument("--side", default=None, help=argparse.SUPPRESS)
     ap.add_argument("--stroke", default="20mm", help=argparse.SUPPRESS)
@@ -167,6 +171,7 @@ def main(argv=None) -> int:
         rec_path = os.path.join(tmp, f"run_{a.tag}{a.element}_{i}.json")
         cmd = [sys.executable, __file__, "--child", rec_path, "--element", a.element,
                "--sample", a.sample, "--hessian", a.hessian,
+               "--reuse-factor", str(a.reuse_factor),
                "--states-out", os.path.join(tmp, f"final_{a.tag or 'run'}{i}.npy")]
         if not p["self_contact"]:
             cmd.append("--no-self-contact")
@@ -205,15 +210,21 @@ def _write_profile(rec, prof_path, out, tag):
         json.dump(doc, fh, indent=1)
 
 
+def _policy(run) -> str:
+    """The Newton policy of a run: its Hessian policy, '+reuseK' with factor reuse."""
+    k = run.get("reuse_factor") or 0
+    return (run.get("hessian") or "auto") + (f"_reuse{k}" if k else "")
+
+
 def _write(path, runs):
     import numpy as np
 
     summary = {}
     for el in sorted({r["element"] for r in runs}):
-        for hess in sorted({r.get("hessian") or "auto" for r in runs}):
+        for hess in sorted({_policy(r) for r in runs}):
             for sc in (True, False):
                 t = [r["solve_s"] for r in runs if r["element"] == el
-                     and r["self_contact"] == sc and (r.get("hessian") or "auto") == hess
+                     and r["self_contact"] == sc and _policy(r) == hess
                      and not r["profiled"] and r["status"] == "completed"]
                 if t:
                     key = f"{el}_{'self_contact' if sc else 'no_self_contact'}"

@@ -623,7 +623,8 @@ class DrapeOptions:
     ``max_frictionless_slip_m`` (with tool friction) a press step whose new tool contacts
     slid farther than this without friction (:func:`frictionless_slip`: the friction
     term lags the normal forces of the step's start) is cut back, down to 1/32 of a load
-    increment; None (default) accepts any.
+    increment; None (default) accepts any. ``reuse_factor``: Newton iterations that may
+    reuse the last factorisation (:class:`~jaxtex.solve.newton.NewtonOptions`; 0 = off).
     """
 
     max_newton: int = 300
@@ -637,6 +638,7 @@ class DrapeOptions:
     newton_callback: Callable[[dict], Any] | None = None
     keep_lagged: bool = True
     max_frictionless_slip_m: float | None = None
+    reuse_factor: int = 0
 
 
 @dataclasses.dataclass
@@ -832,10 +834,11 @@ def _self_contact_term(X, tris, thickness_m: float, h_m: float, stiffness_N_per_
 
 
 def _newton(problem, x0, params, load, *, gtol, max_iter, max_step, callback, hessian,
-            escape_saddles, admissible=None, host_terms=None) -> StepResult:
+            escape_saddles, reuse_factor=0, admissible=None, host_terms=None) -> StepResult:
     opts = NewtonOptions(rtol=0.0, atol=gtol, max_iter=max_iter, max_step=max_step,
                          extrapolate=True, hessian=hessian, max_line_search=25,
-                         check_stability=True, escape_saddles=escape_saddles)
+                         check_stability=True, escape_saddles=escape_saddles,
+                         reuse_factor=reuse_factor)
     return minimize(problem, x0, params, options=opts, load=load, callback=callback,
                     admissible=admissible, host_terms=host_terms)
 
@@ -892,7 +895,8 @@ def solve_drape(scene: DrapeScene, options: DrapeOptions | None = None) -> Drape
         c_node = mass / dt**2
     settings = scene_settings(scene)
     settings.update(max_newton=int(opt.max_newton), hessian=opt.hessian,
-                    predictor=opt.predictor, escape_saddles=int(opt.escape_saddles))
+                    predictor=opt.predictor, escape_saddles=int(opt.escape_saddles),
+                    reuse_factor=int(opt.reuse_factor))
     gtol, gtol_path = float(c.gtol_N), float(c.gtol_path_N)
     mstep = 0.5 * h if opt.max_step_m is None else float(opt.max_step_m)
     self_contact = None
@@ -971,7 +975,7 @@ def solve_drape(scene: DrapeScene, options: DrapeOptions | None = None) -> Drape
             problem, xs, params, load, self_contact, gtol=gtol if final else gtol_path,
             max_iter=opt.max_newton, max_step=mstep, callback=opt.newton_callback,
             hessian=opt.hessian, escape_saddles=int(opt.escape_saddles) if final else 0,
-            hosts=hosts)
+            reuse_factor=int(opt.reuse_factor), hosts=hosts)
         ok = bool(res.converged and np.all(np.isfinite(res.x)))
         lim = opt.max_frictionless_slip_m
         if (ok and lim is not None and scene.tool_friction_term
@@ -998,6 +1002,7 @@ def solve_drape(scene: DrapeScene, options: DrapeOptions | None = None) -> Drape
                            "friction_pass": lag_from is not None, "start_back": start_back})
         st = dict(t=float(t_try), newton_iterations=int(res.iterations),
                   factorizations=int(res.factorizations),
+                  reused_iterations=int(res.reused_iterations),
                   failed_line_searches=int(res.failed_line_searches),
                   residual=float(res.residual_norm), cutbacks=cut, seconds=sec,
                   converged=bool(res.converged), message=res.message,
@@ -1078,7 +1083,7 @@ def solve_drape(scene: DrapeScene, options: DrapeOptions | None = None) -> Drape
                 problem, np.asarray(res0.x), params, load, self_contact,
                 gtol=gtol_path, max_iter=opt.max_newton, max_step=mstep,
                 callback=opt.newton_callback, hessian=opt.hessian, escape_saddles=0,
-                hosts=hosts)
+                reuse_factor=int(opt.reuse_factor), hosts=hosts)
             if not (res.converged and np.all(np.isfinite(res.x))):
                 settings.setdefault("friction_pass_failures", []).append(float(t_try))
                 if reached:

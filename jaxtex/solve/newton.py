@@ -75,6 +75,15 @@ class NewtonOptions(eqx.Module):
     the factored PSD one), by the amplitude of lowest energy among 2^-k ``max_step``,
     k = -1..24, and minimised again (same force tolerance). A failed escape returns
     the saddle with ``stable=False``.
+
+    ``reuse_factor`` (default 0: off): up to that many consecutive iterations after a
+    fresh factorisation take their direction from that factorisation (the chord /
+    "frozen Hessian" Newton method, Kelley 2003 sec. 5.4): no Hessian assembly, no
+    factorisation. It is still a descent direction (the factor is positive definite), so
+    the energy still decreases; a reused direction whose line search fails or halves
+    below ``reuse_min_alpha`` is discarded and the iteration factors afresh. Why: in the
+    creeping fold solves the steps are short whatever the Hessian (README, speed), so
+    the assembly and factorisation of a fresh one buy little there.
     """
 
     rtol: float = 1e-9
@@ -92,6 +101,8 @@ class NewtonOptions(eqx.Module):
     max_exact_skip: int = 8
     min_exact_shift: float = 1e-9
     max_exact_shift: float = 1e-3
+    reuse_factor: int = 0
+    reuse_min_alpha: float = 0.25
     extrapolate: bool = False
     check_stability: bool = False
     escape_saddles: int = 0
@@ -116,6 +127,7 @@ class StepResult:
     failed_line_searches: int = 0
     stable: bool | None = None  # exact Hessian PD at x (with check_stability), else None
     saddle_escapes: int = 0
+    reused_iterations: int = 0  # directions from an earlier factorisation (reuse_factor)
 
 
 def _inertia_energy(x, c, xhat):
@@ -260,11 +272,16 @@ def minimize(energy_fn: Problem | Callable, x0, params, *, fixed_mask=None,
     union = union_for(red) if host else None
     hess_cache: dict = {}
     n_projected = 0
-    stats = {"factor": 0, "ls_fail": 0}
+    stats = {"factor": 0, "ls_fail": 0, "reused": 0}
     skip_exact, skip_next = 0, 2
     mu_exact, streak = 0.0, 0
     hybrid = mode in ("auto", "shifted")  # exact first, projected as the fallback
     last_kind = None
+    if opts.reuse_factor < 0 or not 0.0 < opts.reuse_min_alpha <= 1.0:
+        raise JaxtexError("NewtonOptions.reuse_factor must be >= 0 and reuse_min_alpha in "
+                          f"(0, 1], got {opts.reuse_factor} and {opts.reuse_min_alpha}")
+    held = None  # the solver holding the last fresh positive-definite factorisation
+    reuse_left = 0
 
     def energy(y):
         if host:
@@ -299,7 +316,7 @@ def minimize(energy_fn: Problem | Callable, x0, params, *, fixed_mask=None,
             if slv.factor(data):
                 d = finish(-slv.solve(g))
                 if d is not None:
-                    return d[0], d[1], mu_k
+                    return d[0], d[1], mu_k, slv
             if mode == "auto" and kind == "exact":
                 return None  # indefinite: use the projected Hessian instead of shifting
             if mode == "shifted" and kind == "exact":
@@ -310,8 +327,9 @@ def minimize(energy_fn: Problem | Callable, x0, params, *, fixed_mask=None,
             mu_k = max(mu_k * 100.0, 1e-8)
         return None
 
-    def line_search(dx, slope):
-        """(alpha, x_new, E_new) by Armijo backtracking, then doubling; or None."""
+    def line_search(dx, slope, alpha_min=0.0):
+        """(alpha, x_new, E_new) by Armijo backtracking, then doubling; or None (also when
+        alpha would fall below ``alpha_min``)."""
         alpha = 1.0
         if host:
             xf = x.copy()
@@ -329,6 +347,8 @@ def minimize(energy_fn: Problem | Callable, x0, params, *, fixed_mask=None,
                 return None
         alpha_max = alpha
         for _ in range(opts.max_line_search):
+            if alpha < alpha_min:
+                return None
             xt = x.copy()
             xt.reshape(-1)[free] += alpha * dx
             if admissible is not None and not admissible(x, xt):
@@ -358,11 +378,23 @@ def minimize(energy_fn: Problem | Callable, x0, params, *, fixed_mask=None,
         return alpha, xt, Et
 
     for it in range(1, 0 if converged else opts.max_iter + 1):
-        kinds = ["exact", "projected"] if hybrid else [mode]
-        if hybrid and skip_exact > 0:
-            kinds = ["projected"]
-            skip_exact -= 1
         step = None
+        if reuse_left > 0 and held is not None:
+            reuse_left -= 1
+            d = finish(-held.solve(g))
+            if d is not None:
+                dx, slope = d
+                step = line_search(dx, slope, opts.reuse_min_alpha)
+            if step is None:
+                reuse_left = 0
+        if step is not None:
+            kind, kinds = "reused", []
+            stats["reused"] += 1
+        else:
+            kinds = ["exact", "projected"] if hybrid else [mode]
+            if hybrid and skip_exact > 0:
+                kinds = ["projected"]
+                skip_exact -= 1
         for kind in kinds:
             mu_start = (opts.regularization if (mode == "auto" and kind == "exact")
                         else mu_exact if kind == "exact" and mode == "shifted" else mu)
@@ -370,7 +402,7 @@ def minimize(energy_fn: Problem | Callable, x0, params, *, fixed_mask=None,
                 d = direction(kind, mu_start)
                 if d is None:
                     break
-                dx, slope, mu_k = d
+                dx, slope, mu_k, slv_k = d
                 step = line_search(dx, slope)
                 if step is None:
                     stats["ls_fail"] += 1
@@ -378,6 +410,7 @@ def minimize(energy_fn: Problem | Callable, x0, params, *, fixed_mask=None,
                         break
                     mu_start = max(mu_k * 100.0, 1e-8)
             if step is not None:
+                held, reuse_left = slv_k, opts.reuse_factor
                 if kind == "projected":
                     n_projected += 1
                     mu = mu_k
@@ -403,7 +436,8 @@ def minimize(energy_fn: Problem | Callable, x0, params, *, fixed_mask=None,
                 msg = "line search failed at maximum regularisation"
             break
         alpha, x, E_new = step
-        # "exact" only where the factored matrix was the (unshifted) exact Hessian
+        # "exact" only where the factored matrix was the (unshifted) exact Hessian at the
+        # step's start
         last_kind = kind if kind != "exact" or mu_k <= opts.regularization else "shifted"
         moved = alpha * float(np.max(np.abs(dx)))
         E_old = E
@@ -444,7 +478,7 @@ def minimize(energy_fn: Problem | Callable, x0, params, *, fixed_mask=None,
                      energy=E, message=msg, energies=energies, residuals=residuals,
                      time_s=time.perf_counter() - t0, projected_iterations=n_projected,
                      factorizations=stats["factor"], failed_line_searches=stats["ls_fail"],
-                     stable=stable)
+                     stable=stable, reused_iterations=stats["reused"])
     if stable is False and opts.escape_saddles > 0:
         d = _negative_curvature(problem, pat, red, K, x, params, load, c, hess_cache)
         if d is not None:
@@ -507,4 +541,5 @@ def _escape(problem, res: StepResult, v, params, load, inertia, fm, opts, gtol, 
         projected_iterations=res.projected_iterations + r2.projected_iterations,
         factorizations=res.factorizations + r2.factorizations,
         failed_line_searches=res.failed_line_searches + r2.failed_line_searches,
-        saddle_escapes=1 + r2.saddle_escapes)
+        saddle_escapes=1 + r2.saddle_escapes,
+        reused_iterations=res.reused_iterations + r2.reused_iterations)
