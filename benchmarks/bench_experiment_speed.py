@@ -97,12 +97,26 @@ def _child(a) -> int:
         rotation_about_axis_deg=float(median_azimuth_change_deg(np.asarray(res.x0), final)),
         self_intersecting_triangle_pairs=None if hc is None
         else int(len(hc.intersecting_pairs(final))),
-        final_energy_J=float(res.step_stats[-1]["energy_J"]))
+        final_energy_J=float(res.step_stats[-1]["energy_J"]), cpu=_cpu())
     if a.states_out:
         np.save(a.states_out, final)
     with open(a.child, "w") as fh:
         json.dump(rec, fh)
     return 0
+
+
+def _cpu() -> str:
+    """The CPU model and whether it has AVX-512: timings of different days are comparable
+    only on the same CPU (the same code took 120 s on one and 82 s on another)."""
+    try:
+        with open("/proc/cpuinfo") as fh:
+            lines = fh.read().splitlines()
+    except OSError:
+        return "unknown"
+    name = next((ln.split(":", 1)[1].strip() for ln in lines
+                 if ln.startswith("model name")), "unknown")
+    flags = next((ln.split(":", 1)[1].split() for ln in lines if ln.startswith("flags")), [])
+    return f"{name}, {os.cpu_count()} cores{', AVX-512' if 'avx512f' in flags else ''}"
 
 
 def profile_breakdown(path: str) -> dict:

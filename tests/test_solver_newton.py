@@ -5,6 +5,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
+from jaxtex.errors import JaxtexError
 from jaxtex.sheet import from_entries, rect_mesh, sheet_problem
 from jaxtex.solve import NewtonOptions, hessian_matrix, minimize, solve_steps
 from jaxtex.solve.results import RESULTS
@@ -204,3 +205,32 @@ def test_escape_saddles_reaches_a_minimum():
     assert r.converged and r.stable is True and r.saddle_escapes == 1
     assert abs(r.x[0, 0]) == pytest.approx(1.0, abs=1e-8)
     assert r.energy < 1.0  # below the saddle's energy
+
+
+def test_factor_reuse_reaches_the_same_buckled_strip():
+    """Chord steps (reuse_factor) are descent steps from a positive-definite factor: the
+    buckled strip of the test above is reached with fewer factorisations, the energy still
+    decreases at every iteration, and the minimiser agrees with fresh-factor Newton."""
+    mesh, mat, X, fixed = _strip()
+    delta = 0.01 * L
+    x0 = np.array(mesh.reference_positions())
+    x0[:, 0] *= 1 - delta / L
+    x0[:, 2] = 1e-5 * np.cos(np.pi * X[:, 0] / L)
+    prob = sheet_problem(mesh).with_dirichlet(fixed)
+    fresh = minimize(prob, x0, mat, options=NewtonOptions(max_iter=200))
+    reuse = minimize(prob, x0, mat, options=NewtonOptions(max_iter=200, reuse_factor=3))
+    assert fresh.converged and reuse.converged, reuse.message
+    assert reuse.reused_iterations > 0 and fresh.reused_iterations == 0
+    assert reuse.factorizations < fresh.factorizations
+    e = np.asarray(reuse.energies)
+    assert np.all(np.diff(e) <= 1e-12 * abs(e[0]))
+    assert reuse.energy == pytest.approx(fresh.energy, rel=1e-8)
+    # the same buckle, up to its sign (the mirror image is an equal minimum)
+    z_f, z_r = fresh.x[:, 2], reuse.x[:, 2]
+    assert min(np.max(np.abs(z_r - z_f)), np.max(np.abs(z_r + z_f))) < 1e-6 * L
+
+
+def test_factor_reuse_rejects_bad_settings():
+    with pytest.raises(JaxtexError, match="reuse_factor"):
+        minimize(lambda x, p: jnp.sum(x**2), np.ones((1, 3)), None,
+                 options=NewtonOptions(reuse_factor=-1))

@@ -81,7 +81,9 @@ class NewtonOptions(eqx.Module):
     "frozen Hessian" Newton method, Kelley 2003 sec. 5.4): no Hessian assembly, no
     factorisation. It is still a descent direction (the factor is positive definite), so
     the energy still decreases; a reused direction whose line search fails or halves
-    below ``reuse_min_alpha`` is discarded and the iteration factors afresh. Why: in the
+    below ``reuse_min_alpha`` is discarded and the iteration factors afresh, and a reused
+    step that left the residual above ``reuse_max_ratio`` times its value before ends
+    the reuse. Why: in the
     creeping fold solves the steps are short whatever the Hessian (README, speed), so
     the assembly and factorisation of a fresh one buy little there.
     """
@@ -102,7 +104,8 @@ class NewtonOptions(eqx.Module):
     min_exact_shift: float = 1e-9
     max_exact_shift: float = 1e-3
     reuse_factor: int = 0
-    reuse_min_alpha: float = 0.25
+    reuse_min_alpha: float = 1.0
+    reuse_max_ratio: float = 0.5
     extrapolate: bool = False
     check_stability: bool = False
     escape_saddles: int = 0
@@ -443,6 +446,8 @@ def minimize(energy_fn: Problem | Callable, x0, params, *, fixed_mask=None,
         E_old = E
         E, g = eg(x)
         gn = float(np.max(np.abs(g)))
+        if kind == "reused" and gn > opts.reuse_max_ratio * residuals[-1]:
+            reuse_left = 0  # the chord step did not contract: factor afresh next
         energies.append(E)
         residuals.append(gn)
         if alpha >= 1.0:
