@@ -233,17 +233,18 @@ def _policy(run) -> str:
 def _write(path, runs):
     import numpy as np
 
+    # one entry per invocation tag: runs of different days ran on different CPUs
     summary = {}
-    for el in sorted({r["element"] for r in runs}):
-        for hess in sorted({_policy(r) for r in runs}):
-            for sc in (True, False):
-                t = [r["solve_s"] for r in runs if r["element"] == el
-                     and r["self_contact"] == sc and _policy(r) == hess
-                     and not r["profiled"] and r["status"] == "completed"]
-                if t:
-                    key = f"{el}_{'self_contact' if sc else 'no_self_contact'}"
-                    summary[key if hess == "auto" else f"{key}_{hess}"] = dict(
-                        median_solve_s=float(np.median(t)), n=len(t))
+    groups = {}
+    for r in runs:
+        if not r["profiled"] and r["status"] == "completed":
+            sc = "self_contact" if r["self_contact"] else "no_self_contact"
+            pol = _policy(r)
+            key = f"{r.get('tag') or 'untagged'}/{r['element']}_{sc}" + (
+                "" if pol == "auto" else f"_{pol}")
+            groups.setdefault(key, []).append(r["solve_s"])
+    for key, t in groups.items():
+        summary[key] = dict(median_solve_s=float(np.median(t)), n=len(t))
     with open(path, "w") as fh:
         json.dump({"machine": "2-core CPU shared with 3-4 other jobs (timings loaded; "
                               "load averages recorded per run)",
