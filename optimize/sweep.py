@@ -324,11 +324,11 @@ def write_json_atomic(path: Path, obj: Any) -> None:
 
 
 def run_point(argv: Sequence[str], folder: str, post: Callable | None = None) -> dict:
-    """Run one drape (``jaxtex drape ARGV --out FOLDER --quiet``) in this process with its
-    output in ``FOLDER/drape.log``; never raises for a failed drape. Returns ``{"status",
-    "exit_code", "error", "worker_seconds", "xla_flags", "summary"}`` (the drape's
-    summary.json, or None); ``post(folder, args)`` (a module-level function) may add a
-    ``"post"`` dict of derived results."""
+    """Run one drape (``jaxtex drape ARGV --out FOLDER --quiet --step-lines``) in this
+    process with its output (a line per load step) in ``FOLDER/drape.log``; never raises
+    for a failed drape. Returns ``{"status", "exit_code", "error", "worker_seconds",
+    "xla_flags", "summary"}`` (the drape's summary.json, or None); ``post(folder, args)``
+    (a module-level function) may add a ``"post"`` dict of derived results."""
     flags = single_threaded()
     from jaxtex.errors import JaxtexError
 
@@ -341,7 +341,8 @@ def run_point(argv: Sequence[str], folder: str, post: Callable | None = None) ->
         try:
             from jaxtex.cli import build_parser
 
-            args = build_parser().parse_args(["drape", *argv, "--out", folder, "--quiet"])
+            args = build_parser().parse_args(["drape", *argv, "--out", folder, "--quiet",
+                                             "--step-lines"])
             rc = int(args.func(args) or 0)
             out["exit_code"] = rc
             with open(os.path.join(folder, RECORD)) as fh:

@@ -31,6 +31,7 @@ import argparse
 import json
 import math
 import os
+import time
 
 from jaxtex.errors import JaxtexError
 
@@ -105,6 +106,9 @@ def add_scene_options(p, *, cut=0.0, offset="0,0", physics="experiment", tool_fr
                    "1mm (the friction term lags the step's starting normal forces; "
                    "default: no limit)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.add_argument("--step-lines", action="store_true",
+                   help="one progress line per accepted load step instead of a bar (for "
+                   "log files: ensemble and sweep members write them to drape.log)")
     p.set_defaults(default_cut=cut, default_tool_friction=tool_friction,
                    default_gravity=gravity)
 
@@ -297,6 +301,12 @@ def _sphere_mold(args, geo, bhp):
     return sphere(radius=radius, stroke=rise, below=True)
 
 
+def _step_line(k: int, x, st: dict) -> None:
+    """One log line per accepted load step (``--step-lines``)."""
+    print(f"step {k + 1}: {st['stage']} t={st['t']:.4f}, {st['newton_iterations']} Newton "
+          f"iterations, {st['seconds']:.1f} s, {time.strftime('%H:%M:%S')}", flush=True)
+
+
 def run(args) -> int:
     from jaxtex.scenes.drape import DrapeOptions, drape_scene, solve_drape
     from jaxtex.units import parse_length
@@ -306,8 +316,10 @@ def run(args) -> int:
     d = scene_inputs(args)
     scene = design_changes(drape_scene(d["fabric"], d["process"], d["mold"],
                                        **d["scene_kw"]), args)
-    res = solve_drape(scene, DrapeOptions(progress=not args.quiet, hessian=args.newton,
-                                          max_frictionless_slip_m=slip_m))
+    lines = getattr(args, "step_lines", False)
+    res = solve_drape(scene, DrapeOptions(progress=not (args.quiet or lines),
+                                          hessian=args.newton, max_frictionless_slip_m=slip_m,
+                                          callback=_step_line if lines else None))
     if slip_m is not None:
         res.settings["max_frictionless_slip_limit_m"] = slip_m
     design = {k: getattr(args, k) for k in DESIGN_OPTIONS if getattr(args, k) is not None}
