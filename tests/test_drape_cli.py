@@ -19,12 +19,34 @@ from tests.test_case import SPEC_EXAMPLE
      (["drape", "--element", "five"], "--element"),
      (["drape", "--steps", "0"], "--steps"),
      (["drape", "--newton", "magic"], "--newton"),
-     (["drape", "--max-frictionless-slip", "-1mm"], "--max-frictionless-slip")],
+     (["drape", "--max-frictionless-slip", "-1mm"], "--max-frictionless-slip"),
+     (["drape", "--qs-inertia", "-1"], "--qs-inertia"),
+     (["drape", "--qs-inertia", "nan"], "--qs-inertia")],
 )
 def test_bad_args_exit_2(capsys, argv, word):
     assert main(argv) == 2
     err = capsys.readouterr().err.strip()
     assert err.startswith("jaxtex: error:") and word in err and "\n" not in err
+
+
+def test_qs_inertia_scales_the_per_node_inertia():
+    """--qs-inertia Q sets the quasi-static inertia Q d_max / h^2 per node: 4x Q gives 4x
+    the constant, and halving h at one Q gives 4x per node (16x per unit area)."""
+    from jaxtex.cli import build_parser
+    from jaxtex.cli.drape import scene_inputs, with_qs_inertia
+    from jaxtex.scenes.drape import drape_scene
+
+    def qs_c(*argv):
+        args = build_parser().parse_args(["drape", "--physics", "seed", "--side", "100mm",
+                                          *argv, "--out", "unused"])
+        d = with_qs_inertia(scene_inputs(args), args)
+        scene = drape_scene(d["fabric"], d["process"], d["mold"], **d["scene_kw"])
+        return float(scene.constants.qs_c_N_per_m)
+
+    base = qs_c("--element", "10mm")
+    assert qs_c("--element", "10mm", "--qs-inertia", "0.04") == pytest.approx(4 * base,
+                                                                              rel=1e-12)
+    assert qs_c("--element", "5mm") == pytest.approx(4 * base, rel=1e-12)
 
 
 def test_bad_case_exit_2(tmp_path, capsys):

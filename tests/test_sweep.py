@@ -59,7 +59,7 @@ def test_ensemble_statistics_and_resume(one_worker, capsys):
     assert [r["settings"]["seed"] for r in recs] == list(SEEDS)
     for r in recs:  # each worker ran single-threaded
         assert r["sweep"]["xla_flags"] == SINGLE_THREAD_ENV["XLA_FLAGS"]
-    for s, r in zip(SEEDS, recs):  # a progress line per accepted load step in its log
+    for s, r in zip(SEEDS, recs, strict=True):  # a progress line per load step in its log
         log = (out / f"seed_{s:04d}" / "drape.log").read_text().splitlines()
         lines = [ln for ln in log if ln.startswith("step ")]
         assert len(lines) == r["steps"] and lines[-1].startswith(f"step {r['steps']}: ")

@@ -131,6 +131,12 @@ def register(subparsers) -> None:
     g.add_argument("--inclusions", type=int, default=None,
                    help="N x N stiff square inclusions (half the tile side, A and D x 10) "
                    "in the unchanged fabric; 0 = none")
+    p.add_argument("--qs-inertia", type=float, default=None, metavar="Q",
+                   help="quasi-static fictitious inertia of every load step: Q * d_max/h^2 "
+                   "per node (default 0.01). Per unit area that is Q d_max/h^4, so at one Q "
+                   "a finer mesh is held back more; Q = 0.01 (h / 10 mm)^4 keeps the 10 mm "
+                   "value per area. The experiment preset relaxes its final state without "
+                   "it; the seed preset's final state carries it")
     p.add_argument("--newton", choices=("auto", "shifted", "projected"), default="auto",
                    help="Newton Hessian policy (default auto: exact where positive "
                    "definite, else element-projected; shifted: a shifted exact Hessian "
@@ -301,6 +307,16 @@ def _sphere_mold(args, geo, bhp):
     return sphere(radius=radius, stroke=rise, below=True)
 
 
+def with_qs_inertia(d: dict, args) -> dict:
+    """The scene inputs ``d`` of :func:`scene_inputs` with ``--qs-inertia`` applied."""
+    q = getattr(args, "qs_inertia", None)
+    if q is not None:
+        if not (math.isfinite(q) and q > 0):
+            raise JaxtexError(f"--qs-inertia must be a factor > 0, got {q}")
+        d["scene_kw"]["qs_inertia"] = q
+    return d
+
+
 def _step_line(k: int, x, st: dict) -> None:
     """One log line per accepted load step (``--step-lines``)."""
     print(f"step {k + 1}: {st['stage']} t={st['t']:.4f}, {st['newton_iterations']} Newton "
@@ -313,7 +329,7 @@ def run(args) -> int:
 
     slip = getattr(args, "max_frictionless_slip", None)
     slip_m = None if slip is None else parse_length(slip, "--max-frictionless-slip")
-    d = scene_inputs(args)
+    d = with_qs_inertia(scene_inputs(args), args)
     scene = design_changes(drape_scene(d["fabric"], d["process"], d["mold"],
                                        **d["scene_kw"]), args)
     lines = getattr(args, "step_lines", False)

@@ -18,7 +18,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import sys
 
 
@@ -53,18 +52,13 @@ def register(subparsers) -> None:
 
 
 def run(args) -> int:
-    from jaxtex.cli.drape import scene_inputs
+    from jaxtex.cli.drape import scene_inputs, with_qs_inertia
     from jaxtex.errors import JaxtexError
     from jaxtex.gradcheck import DEFAULT_WRT, gradcheck
 
     if not (0 < args.rtol < 1e-2) or not (0 < args.step < 0.1):
         raise JaxtexError("--rtol must be in (0, 0.01) and --step in (0, 0.1)")
-    if args.qs_inertia is not None and not (math.isfinite(args.qs_inertia)
-                                            and args.qs_inertia > 0):
-        raise JaxtexError(f"--qs-inertia must be a factor > 0, got {args.qs_inertia}")
-    d = scene_inputs(args)
-    if args.qs_inertia is not None:
-        d["scene_kw"]["qs_inertia"] = args.qs_inertia
+    d = with_qs_inertia(scene_inputs(args), args)
     fabric = d["fabric"]
     if isinstance(fabric, str):
         from jaxtex.fabric import preset
