@@ -53,6 +53,17 @@ def _strip():
     return mesh, mat, X, fixed
 
 
+def _shortened_strip(shortening=0.01):
+    """The pinned strip shortened by ``shortening`` L, flat with a 1e-5 m half-sine bump:
+    (mesh, material, X, Problem, x0, Delta L)."""
+    mesh, mat, X, fixed = _strip()
+    delta = shortening * L
+    x0 = np.array(mesh.reference_positions())
+    x0[:, 0] *= 1 - delta / L
+    x0[:, 2] = 1e-5 * np.cos(np.pi * X[:, 0] / L)
+    return mesh, mat, X, sheet_problem(mesh).with_dirichlet(fixed), x0, delta
+
+
 def _pinned_ends(load, x_prev):
     """Dirichlet values: the end lines moved inwards by load['shortening']/2 each."""
     x = np.array(x_prev)
@@ -68,12 +79,7 @@ def test_buckling_monotone_energy_and_elastica_amplitude():
     (2/pi) sqrt(Delta L) (inextensible small-amplitude elastica). The flat compressed start is
     a saddle: the exact Hessian is indefinite, the solver must project, and the energy must
     decrease at every iteration."""
-    mesh, mat, X, fixed = _strip()
-    delta = 0.01 * L
-    x0 = np.array(mesh.reference_positions())
-    x0[:, 0] *= 1 - delta / L
-    x0[:, 2] = 1e-5 * np.cos(np.pi * X[:, 0] / L)
-    prob = sheet_problem(mesh).with_dirichlet(fixed)
+    mesh, mat, X, prob, x0, delta = _shortened_strip()
     res = minimize(prob, x0, mat, options=NewtonOptions(max_iter=100))
     assert res.converged, res.message
     assert res.projected_iterations > 0
@@ -211,12 +217,7 @@ def test_factor_reuse_reaches_the_same_buckled_strip():
     """Chord steps (reuse_factor) are descent steps from a positive-definite factor: the
     buckled strip of the test above is reached with fewer factorisations, the energy still
     decreases at every iteration, and the minimiser agrees with fresh-factor Newton."""
-    mesh, mat, X, fixed = _strip()
-    delta = 0.01 * L
-    x0 = np.array(mesh.reference_positions())
-    x0[:, 0] *= 1 - delta / L
-    x0[:, 2] = 1e-5 * np.cos(np.pi * X[:, 0] / L)
-    prob = sheet_problem(mesh).with_dirichlet(fixed)
+    mesh, mat, X, prob, x0, delta = _shortened_strip()
     fresh = minimize(prob, x0, mat, options=NewtonOptions(max_iter=200))
     reuse = minimize(prob, x0, mat, options=NewtonOptions(max_iter=200, reuse_factor=3))
     assert fresh.converged and reuse.converged, reuse.message
