@@ -319,8 +319,11 @@ def with_qs_inertia(d: dict, args) -> dict:
 
 def _step_line(k: int, x, st: dict) -> None:
     """One log line per accepted load step (``--step-lines``)."""
-    print(f"step {k + 1}: {st['stage']} t={st['t']:.4f}, {st['newton_iterations']} Newton "
-          f"iterations, {st['seconds']:.1f} s, {time.strftime('%H:%M:%S')}", flush=True)
+    cut = st.get("cutbacks") or 0
+    print(f"step {k + 1}: {st['stage']} t={st['t']:.4f}"
+          + (f" after {cut} cut-back{'s' if cut > 1 else ''}" if cut else "")
+          + f", {st['newton_iterations']} Newton iterations, {st['seconds']:.1f} s "
+          f"(this attempt), {time.strftime('%H:%M:%S')}", flush=True)
 
 
 def run(args) -> int:
