@@ -83,9 +83,10 @@ class NewtonOptions(eqx.Module):
     the energy still decreases; a reused direction whose line search fails or halves
     below ``reuse_min_alpha`` is discarded and the iteration factors afresh, and a reused
     step that left the residual above ``reuse_max_ratio`` times its value before ends
-    the reuse. Why: in the
-    creeping fold solves the steps are short whatever the Hessian (README, speed), so
-    the assembly and factorisation of a fresh one buy little there.
+    the reuse. Why try it: in the creeping fold solves the steps are short whatever the
+    Hessian, so a fresh assembly and factorisation might buy little there. Measured on
+    the 10 mm drape of A it does not pay (more iterations than factorisations saved;
+    README, speed), so it stays off.
     """
 
     rtol: float = 1e-9
@@ -280,9 +281,11 @@ def minimize(energy_fn: Problem | Callable, x0, params, *, fixed_mask=None,
     mu_exact, streak = 0.0, 0
     hybrid = mode in ("auto", "shifted")  # exact first, projected as the fallback
     last_kind = None
-    if opts.reuse_factor < 0 or not 0.0 < opts.reuse_min_alpha <= 1.0:
-        raise JaxtexError("NewtonOptions.reuse_factor must be >= 0 and reuse_min_alpha in "
-                          f"(0, 1], got {opts.reuse_factor} and {opts.reuse_min_alpha}")
+    if (opts.reuse_factor < 0 or not 0.0 < opts.reuse_min_alpha <= 1.0
+            or not opts.reuse_max_ratio > 0.0):
+        raise JaxtexError("NewtonOptions.reuse_factor must be >= 0, reuse_min_alpha in "
+                          f"(0, 1] and reuse_max_ratio > 0, got {opts.reuse_factor}, "
+                          f"{opts.reuse_min_alpha} and {opts.reuse_max_ratio}")
     held = None  # the solver holding the last fresh positive-definite factorisation
     reuse_left = 0
 
