@@ -106,9 +106,6 @@ def add_scene_options(p, *, cut=0.0, offset="0,0", physics="experiment", tool_fr
                    "1mm (the friction term lags the step's starting normal forces; "
                    "default: no limit)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
-    p.add_argument("--step-lines", action="store_true",
-                   help="one progress line per accepted load step instead of a bar (for "
-                   "log files: ensemble and sweep members write them to drape.log)")
     p.set_defaults(default_cut=cut, default_tool_friction=tool_friction,
                    default_gravity=gravity)
 
@@ -131,6 +128,9 @@ def register(subparsers) -> None:
     g.add_argument("--inclusions", type=int, default=None,
                    help="N x N stiff square inclusions (half the tile side, A and D x 10) "
                    "in the unchanged fabric; 0 = none")
+    p.add_argument("--step-lines", action="store_true",
+                   help="one progress line per accepted load step instead of a bar (for "
+                   "log files: ensemble and sweep members write them to drape.log)")
     p.add_argument("--qs-inertia", type=float, default=None, metavar="Q",
                    help="quasi-static fictitious inertia of every load step: Q * d_max/h^2 "
                    "per node (default 0.01). Per unit area that is Q d_max/h^4, so at one Q "
@@ -335,7 +335,7 @@ def run(args) -> int:
     d = with_qs_inertia(scene_inputs(args), args)
     scene = design_changes(drape_scene(d["fabric"], d["process"], d["mold"],
                                        **d["scene_kw"]), args)
-    lines = getattr(args, "step_lines", False)
+    lines = args.step_lines
     res = solve_drape(scene, DrapeOptions(progress=not (args.quiet or lines),
                                           hessian=args.newton, max_frictionless_slip_m=slip_m,
                                           callback=_step_line if lines else None))
